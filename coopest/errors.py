@@ -1,0 +1,6 @@
+"""Exceptions that the command line turns into exit codes (contract: 2 = bad input)."""
+
+
+class BadInput(ValueError):
+    """Invalid user input: an experiment key, a value, or a file. The message is one line
+    that names the offending key or file; the CLI prints it and exits with status 2."""
