@@ -490,30 +490,39 @@ def _lookup_field(dotted: str) -> tuple[type, dataclasses.Field]:
     raise BadInput(f"{dotted}: unknown key")
 
 
-def _parse_override(text: str) -> tuple[str, Any]:
+def _parse_override(text: str) -> tuple[list[str], Any]:
+    """`KEY=VALUE` → (key parts, value). KEY is a TOML dotted key (parts may be quoted, as in
+    `sweep."fleet.density_veh_per_km"=[10, 20]`); VALUE is TOML, a bare word is a string."""
     if "=" not in text:
         raise BadInput(f"--set {text}: expected KEY=VALUE")
     key, raw = text.split("=", 1)
-    key = key.strip()
+    try:
+        node = tomllib.loads(f"{key.strip()} = 0")
+    except tomllib.TOMLDecodeError:
+        raise BadInput(f"--set {text}: {key.strip()!r} is not a valid key") from None
+    parts = []
+    while isinstance(node, dict):
+        (name, node), *_ = node.items()
+        parts.append(name)
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw.strip()  # a bare word is a string: --set consensus.weights=metropolis
-    return key, value
+    return parts, value
 
 
 def apply_overrides(data: dict, overrides: typing.Iterable[str]) -> dict:
     """Set `KEY=VALUE` overrides (dotted keys, TOML values) into the raw experiment dict."""
     for text in overrides:
-        key, value = _parse_override(text)
-        _lookup_field(key)
+        parts, value = _parse_override(text)
+        if parts[0] != "sweep":  # sweep entries are checked with the [sweep] table
+            _lookup_field(".".join(parts))
         node = data
-        *heads, last = key.split(".")
-        for h in heads:
+        for h in parts[:-1]:
             node = node.setdefault(h, {})
             if not isinstance(node, dict):
-                raise BadInput(f"{key}: {h} is not a table")
-        node[last] = value
+                raise BadInput(f"{'.'.join(parts)}: {h} is not a table")
+        node[parts[-1]] = value
     return data
 
 

@@ -1,0 +1,111 @@
+"""Command line: run / sweep / report / validate / bench / keys (contract: CLI-AND-RESULTS.md).
+
+Exit status: 0 success, 2 bad input (one line naming the key or file), 1 any other failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from coopest import DEFAULT_EXPERIMENT, __version__, config
+from coopest.errors import BadInput
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error as one line and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        print(f"coopest: error: {message} (see `coopest --help`)", file=sys.stderr)
+        sys.exit(2)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="coopest", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"coopest {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def experiment_options(q: argparse.ArgumentParser) -> None:
+        q.add_argument(
+            "--set",
+            metavar="KEY=VALUE",
+            action="append",
+            default=[],
+            help="override an experiment key (dotted, value read as TOML); repeatable",
+        )
+
+    run = sub.add_parser("run", help="run one experiment")
+    run.add_argument("experiment", nargs="?", type=Path, help="experiment TOML (default: icy highway)")
+    run.add_argument("--out", type=Path, help="run folder (default results/<name>/<run-id>)")
+    experiment_options(run)
+    run.add_argument("--seed", type=int, help="shorthand for --set scenario.seed=N")
+    run.add_argument("--format", choices=("parquet", "csv", "both"), help="table format")
+    run.add_argument("--gui", action="store_true", help="run in sumo-gui over TraCI")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    val = sub.add_parser("validate", help="check an experiment file and print it resolved")
+    val.add_argument("experiment", type=Path)
+    experiment_options(val)
+
+    keys = sub.add_parser("keys", help="print the reference of every experiment key (Markdown)")
+    keys.add_argument("--out", type=Path, help="write it to this file instead")
+    return p
+
+
+def _load(args: argparse.Namespace) -> config.Experiment:
+    overrides = list(args.set)
+    if getattr(args, "seed", None) is not None:
+        overrides.append(f"scenario.seed={args.seed}")
+    if getattr(args, "format", None):
+        overrides.append(f"record.format={args.format}")
+    path = args.experiment
+    if path is None and args.command == "run":
+        path = DEFAULT_EXPERIMENT
+    exp = config.load(path, overrides)
+    from coopest.checks import check_experiment
+
+    check_experiment(exp)
+    return exp
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    exp = _load(args)
+    sys.stdout.write(config.to_toml(exp))
+    return 0
+
+
+def _cmd_keys(args: argparse.Namespace) -> int:
+    text = config.keys_reference() + "\n"
+    if args.out:
+        args.out.write_text(text, encoding="utf-8")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    exp = _load(args)
+    from coopest.runner import run_experiment
+
+    run_experiment(exp, out=args.out, gui=args.gui, progress=not args.quiet, argv=sys.argv)
+    return 0
+
+
+COMMANDS = {"run": _cmd_run, "validate": _cmd_validate, "keys": _cmd_keys}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except BadInput as exc:
+        print(f"coopest: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("coopest: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

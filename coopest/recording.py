@@ -1,0 +1,182 @@
+"""Run folders: streaming Parquet/CSV tables, metadata, summary; atomic publication.
+
+The recorder only observes the simulation. Tables are written in row groups as the run goes
+(bounded memory whatever the duration); the folder is built under a temporary name next to
+its destination and renamed into place only when complete (contract: no half-written folder).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pacsv
+import pyarrow.parquet as pq
+
+# Contract columns (CLI-AND-RESULTS.md) with their Arrow types; extra columns come after.
+VEHICLES_SCHEMA = pa.schema(
+    [
+        ("t", pa.float64()),
+        ("vehicle", pa.string()),
+        ("role", pa.string()),
+        ("x", pa.float64()),
+        ("y", pa.float64()),
+        ("speed", pa.float64()),
+        ("accel", pa.float64()),
+        ("lane", pa.string()),
+        ("mu_true", pa.float64()),
+        ("theta_true", pa.float64()),
+        ("theta_local", pa.float64()),
+        ("theta_coop", pa.float64()),
+        ("mu_local", pa.float64()),
+        ("mu_coop", pa.float64()),
+        ("degree", pa.int32()),
+    ]
+)
+NETWORK_SCHEMA = pa.schema(
+    [
+        ("t", pa.float64()),
+        ("vehicles", pa.int32()),
+        ("links_in_range", pa.int64()),
+        ("delivered", pa.int64()),
+        ("dropped", pa.int64()),
+        ("components", pa.int32()),
+        ("mean_degree", pa.float64()),
+        ("min_degree", pa.int32()),
+        ("disagreement", pa.float64()),
+    ]
+)
+EDGES_SCHEMA = pa.schema(
+    [
+        ("t", pa.float64()),
+        ("src", pa.string()),
+        ("dst", pa.string()),
+        ("distance", pa.float64()),
+        ("delivered", pa.bool_()),
+    ]
+)
+
+
+def sim_time(t: float) -> float:
+    """Simulated time rounded to the millisecond, the join key of every table (contract)."""
+    return round(t, 3)
+
+
+class TableWriter:
+    """Appends column batches to a Parquet file (and optionally a CSV) in row groups."""
+
+    def __init__(
+        self, folder: Path, name: str, schema: pa.Schema, fmt: str, rows_per_group: int = 65536
+    ):
+        self.schema = schema
+        self.rows_per_group = rows_per_group
+        self._pending: list[pa.RecordBatch] = []
+        self._pending_rows = 0
+        self._parquet = (
+            pq.ParquetWriter(folder / f"{name}.parquet", schema, compression="zstd")
+            if fmt in ("parquet", "both")
+            else None
+        )
+        self._csv = pacsv.CSVWriter(folder / f"{name}.csv", schema) if fmt in ("csv", "both") else None
+
+    def append(self, columns: Mapping[str, Any]) -> None:
+        """Add rows; `columns` maps every schema field to an array (or a scalar broadcast)."""
+        n = max((np.size(v) for v in columns.values() if np.ndim(v) > 0), default=1)
+        arrays = []
+        for f in self.schema:
+            v = columns[f.name]
+            if np.ndim(v) == 0:
+                v = [v] * n
+            arrays.append(pa.array(v, type=f.type, from_pandas=True))
+        batch = pa.RecordBatch.from_arrays(arrays, schema=self.schema)
+        if batch.num_rows:
+            self._pending.append(batch)
+            self._pending_rows += batch.num_rows
+        if self._pending_rows >= self.rows_per_group:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self._pending:
+            return
+        table = pa.Table.from_batches(self._pending, schema=self.schema)
+        if self._parquet is not None:
+            self._parquet.write_table(table)
+        if self._csv is not None:
+            self._csv.write_table(table)
+        self._pending.clear()
+        self._pending_rows = 0
+
+    def close(self) -> None:
+        self.flush()
+        if self._parquet is not None:
+            self._parquet.close()
+        if self._csv is not None:
+            self._csv.close()
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def _finite_or_none(value: Any) -> Any:
+    """JSON has no NaN/inf: NaN (undefined, e.g. no ego) becomes null; inf stays a string."""
+    if isinstance(value, float | np.floating):
+        if math.isnan(value):
+            return None
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+    return value
+
+
+def write_json(path: Path, data: Mapping[str, Any]) -> None:
+    clean = {k: _finite_or_none(v) for k, v in data.items()}
+    path.write_text(json.dumps(clean, indent=2, default=_json_default) + "\n", encoding="utf-8")
+
+
+class RunFolder:
+    """A run folder under construction: `path` is where it appears once `publish` is called.
+
+    Use as a context manager: on an exception the temporary folder is removed and nothing
+    appears at `path`.
+    """
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        if self.path.exists():
+            raise FileExistsError(f"{self.path}: results folder exists already")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", dir=self.path.parent))
+        self._writers: list[TableWriter] = []
+
+    def table(self, name: str, schema: pa.Schema, fmt: str) -> TableWriter:
+        writer = TableWriter(self.tmp, name, schema, fmt)
+        self._writers.append(writer)
+        return writer
+
+    def publish(self) -> Path:
+        for w in self._writers:
+            w.close()
+        os.replace(self.tmp, self.path)
+        return self.path
+
+    def discard(self) -> None:
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def __enter__(self) -> RunFolder:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is not None:
+            self.discard()
