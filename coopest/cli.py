@@ -36,7 +36,9 @@ def _parser() -> argparse.ArgumentParser:
         )
 
     run = sub.add_parser("run", help="run one experiment")
-    run.add_argument("experiment", nargs="?", type=Path, help="experiment TOML (default: icy highway)")
+    run.add_argument(
+        "experiment", nargs="?", type=Path, help="experiment TOML (default: icy highway)"
+    )
     run.add_argument("--out", type=Path, help="run folder (default results/<name>/<run-id>)")
     experiment_options(run)
     run.add_argument("--seed", type=int, help="shorthand for --set scenario.seed=N")

@@ -80,6 +80,16 @@ class ScenarioConfig:
         0.0, "SUMO --lateral-resolution (sublane model); 0 = sublane model off", "m", ge=0
     )
     sumo_args: tuple[str, ...] = param((), "extra SUMO command-line arguments, appended verbatim")
+    ring_length_m: float = param(
+        0.0,
+        "net = ring: circumference of a ring built at run time (edges r0–r3, 3 lanes); "
+        "0 = the committed 3 km ring. The bench uses vehicles × 30 m / 3 lanes",
+        "m",
+        ge=0,
+    )
+    sumo_warnings: bool = param(
+        False, "show SUMO's warnings on the console (off = --no-warnings; errors always shown)"
+    )
 
 
 @dataclass(frozen=True)
@@ -102,7 +112,9 @@ class FrictionEvent:
     edge: str = param("", "SUMO edge id")
     lane: int = param(-1, "lane index; -1 = every lane of the edge", ge=-1)
     surface: str = param("", "named surface when `mu` is not given")
-    mu: float | None = param(None, "new peak friction μ_max (none = use `surface`)", ge=0.01, le=2.0)
+    mu: float | None = param(
+        None, "new peak friction μ_max (none = use `surface`)", ge=0.01, le=2.0
+    )
 
 
 @dataclass(frozen=True)
@@ -143,11 +155,16 @@ class FleetConfig:
     """Generated demand (ignored when `scenario.sumocfg` brings its own)."""
 
     density_veh_per_km: float = param(
-        20.0, "initial density per lane, vehicles inserted along the road at t = 0", "veh/km/lane", ge=0
+        20.0,
+        "initial density per lane, vehicles inserted along the road at t = 0",
+        "veh/km/lane",
+        ge=0,
     )
     flow_veh_per_h: float = param(0.0, "inflow at the network entry (all lanes)", "veh/h", ge=0)
     vehicles: int = param(0, "exact vehicle count instead of the density (0 = use density)", ge=0)
-    penetration: float = param(1.0, "share of vehicles that are connected (run the estimator)", ge=0, le=1)
+    penetration: float = param(
+        1.0, "share of vehicles that are connected (run the estimator)", ge=0, le=1
+    )
     vtypes: tuple[VehicleTypeConfig, ...] = param(
         (VehicleTypeConfig(),), "vehicle type mix ([[fleet.vtypes]])"
     )
@@ -184,6 +201,19 @@ class WheelConfig:
         (8.0, 10.0), "PE torque frequencies (8·sin(16πt) + 20·sin(20πt))", "Hz"
     )
     pe_enabled: bool = param(True, "add the PE torque T_e to the tracking torque")
+    force_feedback_gain: float = param(
+        1.0, "K_F: T_track adds K_F·r·(m·a_sumo − F_n·μ) to its feed-forward", ge=0
+    )
+    slip_limit_mps: float | None = param(
+        None,
+        "|vr| beyond which the slip limiter pulls the wheel back; none = the slip where the "
+        "steady-state friction has fallen to road.brake_margin·μ_max",
+        "m/s",
+        gt=0,
+    )
+    slip_limiter_rate: float = param(
+        200.0, "k_s: the limiter adds −(J/r)·k_s·(|vr| − limit) beyond the limit", "1/s", ge=0
+    )
 
 
 @dataclass(frozen=True)
@@ -254,7 +284,8 @@ class NetworkConfig:
 
     topology: str = param(
         "range",
-        "range graph from positions, or a fixed graph over the connected vehicles in departure order",
+        "range graph from positions, or a fixed graph over the connected vehicles "
+        "in departure order",
         choices=("range", "ring", "path", "complete", "edges"),
     )
     range_m: float = param(300.0, "R, radio range", "m", gt=0)
@@ -265,7 +296,9 @@ class NetworkConfig:
     radio: str = param("nakagami", "delivery model", choices=("nakagami", "ideal"))
     nakagami_m: int = param(3, "Nakagami shape m: P = e^(−m·u)·Σ_k (m·u)^k/k!, u = (d/R)²", ge=1)
     latency_ms: tuple[float, float] = param(
-        (0.0, 0.0), "latency drawn uniformly in [low, high]; beyond the round period = next round", "ms"
+        (0.0, 0.0),
+        "latency drawn uniformly in [low, high]; beyond the round period = next round",
+        "ms",
     )
     max_age_s: float = param(0.3, "messages older than this are discarded", "s", gt=0)
     beacon_hz: float = param(10.0, "f_VN, beacon / consensus round rate", "Hz", gt=0)
@@ -283,10 +316,14 @@ class ConsensusConfig:
     )
     alpha: float | None = param(None, "edge weight α of the `constant` design (paper eq. 18)", gt=0)
     weighting: str = param(
-        "information", "diffusion: combine θ̂ (plain) or the pair (1/P, θ̂/P)", choices=("plain", "information")
+        "information",
+        "diffusion: combine θ̂ (plain) or the pair (1/P, θ̂/P)",
+        choices=("plain", "information"),
     )
     link_filter: str = param(
-        "same_segment", "use a link only between vehicles on the same road segment", choices=("none", "same_segment")
+        "same_segment",
+        "use a link only between vehicles on the same road segment",
+        choices=("none", "same_segment"),
     )
     segment_length_m: float = param(
         0.0, "same_segment: cell length along an edge; 0 = the whole SUMO edge", "m", ge=0
@@ -300,7 +337,9 @@ class EgoConfig:
     """The ego vehicle driven by the MPC (SPEC §8)."""
 
     enabled: bool = param(False, "insert an ego vehicle")
-    route: tuple[str, ...] = param((), "edge ids of the ego route (empty = the network's main route)")
+    route: tuple[str, ...] = param(
+        (), "edge ids of the ego route (empty = the network's main route)"
+    )
     depart_s: float = param(0.0, "departure time", "s", ge=0)
     depart_pos_m: float = param(0.0, "departure position along the first edge", "m", ge=0)
     depart_speed_mps: float = param(25.0, "departure speed", "m/s", ge=0)
@@ -386,7 +425,8 @@ def _convert(value: Any, tp: Any, key: str, base: Path) -> Any:
             return tuple(_convert(v, args[0], f"{key}[{i}]", base) for i, v in enumerate(value))
         if len(value) != len(args):
             raise BadInput(f"{key}: expected {len(args)} values, got {len(value)}")
-        return tuple(_convert(v, t, f"{key}[{i}]", base) for i, (v, t) in enumerate(zip(value, args)))
+        pairs = enumerate(zip(value, args, strict=True))
+        return tuple(_convert(v, t, f"{key}[{i}]", base) for i, (v, t) in pairs)
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise BadInput(f"{key}: expected a table, got {value!r}")
@@ -650,7 +690,7 @@ def to_dict(exp: Experiment) -> dict:
     for f in dataclasses.fields(exp):
         sec = _to_toml_value(getattr(exp, f.name))
         if f.name == "sweep":
-            sec = {"seeds": sec["seeds"], **{k: v for k, v in sec["grid"]}}
+            sec = {"seeds": sec["seeds"], **dict(sec["grid"])}
         out[f.name] = sec
     return out
 

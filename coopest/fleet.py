@@ -36,6 +36,11 @@ class Fleet:
         row = self._row
         return np.fromiter((row[v] for v in vehicle_ids), dtype=np.int64)
 
+    def positions_in(self, index: dict[str, int]) -> np.ndarray:
+        """For every row, its vehicle's position in another id → index map (e.g. a SUMO
+        observation's id list)."""
+        return np.fromiter((index[v] for v in self.ids), dtype=np.int64, count=len(self.ids))
+
     def add(self, vehicle_ids: Sequence[str], columns: Mapping[str, np.ndarray]) -> np.ndarray:
         """Append vehicles with their initial column values; returns their rows."""
         n = len(vehicle_ids)

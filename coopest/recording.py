@@ -85,7 +85,9 @@ class TableWriter:
             if fmt in ("parquet", "both")
             else None
         )
-        self._csv = pacsv.CSVWriter(folder / f"{name}.csv", schema) if fmt in ("csv", "both") else None
+        self._csv = (
+            pacsv.CSVWriter(folder / f"{name}.csv", schema) if fmt in ("csv", "both") else None
+        )
 
     def append(self, columns: Mapping[str, Any]) -> None:
         """Add rows; `columns` maps every schema field to an array (or a scalar broadcast)."""

@@ -120,18 +120,20 @@ def test_bad_values_name_the_key(tmp_path, text, key):
 
 
 def test_missing_and_malformed_files_name_the_file(tmp_path):
-    with pytest.raises(BadInput, match="nope.toml"):
+    with pytest.raises(BadInput, match=r"nope\.toml"):
         config.load(tmp_path / "nope.toml")
     f = tmp_path / "broken.toml"
     f.write_text("[scenario\nname = 1")
-    with pytest.raises(BadInput, match="broken.toml"):
+    with pytest.raises(BadInput, match=r"broken\.toml"):
         config.load(f)
 
 
 def test_key_reference_is_current():
     """docs/experiment-keys.md is generated from the dataclasses: regenerate with `coopest keys`."""
     committed = (ROOT / "docs" / "experiment-keys.md").read_text(encoding="utf-8")
-    assert committed == config.keys_reference() + "\n", "run: coopest keys --out docs/experiment-keys.md"
+    assert committed == config.keys_reference() + "\n", (
+        "run: coopest keys --out docs/experiment-keys.md"
+    )
 
 
 def test_every_key_is_documented():

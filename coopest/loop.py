@@ -1,0 +1,255 @@
+"""The co-simulation block diagram, written once (SPEC §2, ARCHITECTURE.md):
+
+observe (SUMO step) → physics + estimation (1 kHz substeps) → network + consensus (beacon
+rounds) → apply (friction caps) → record.
+
+The loop knows roles, never SUMO details: `traffic` is any object with the adapter's
+`step() / apply_friction_caps() / apply_friction_events()` interface.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from tqdm import tqdm
+
+from coopest.checks import steps_per
+from coopest.config import Experiment
+from coopest.consensus.cooperation import Cooperation
+from coopest.fleet import Fleet
+from coopest.network.radio import Radio
+from coopest.onboard import Onboard
+from coopest.recording import (
+    EDGES_SCHEMA,
+    NETWORK_SCHEMA,
+    VEHICLES_SCHEMA,
+    RunFolder,
+    sim_time,
+)
+from coopest.road import segment_ids
+
+ROLE_CONNECTED, ROLE_UNCONNECTED = "connected", "unconnected"
+
+
+def connected_share_draw(vehicle_ids: Sequence[str], seed: int) -> np.ndarray:
+    """A uniform [0, 1) number per vehicle id, fixed by (seed, id) alone, so a vehicle's role
+    does not depend on departure order or on the other vehicles."""
+    out = np.empty(len(vehicle_ids))
+    for i, v in enumerate(vehicle_ids):
+        digest = hashlib.blake2b(f"{seed}:{v}".encode(), digest_size=8).digest()
+        out[i] = int.from_bytes(digest, "little") / 2.0**64
+    return out
+
+
+class CoSimulation:
+    """One experiment's loop over a traffic source, writing tables into `folder`."""
+
+    def __init__(self, exp: Experiment, traffic, folder: RunFolder | None = None):
+        self.exp = exp
+        self.traffic = traffic
+        self.dt = exp.scenario.step_length_s
+        self.n_steps = round(exp.scenario.duration_s / self.dt)
+        self.round_every = steps_per(1.0 / exp.network.beacon_hz, self.dt, "network.beacon_hz")
+        self.record_every = steps_per(exp.record.interval_s, self.dt, "record.interval_s")
+        sensors_seed, radio_seed = np.random.SeedSequence(exp.scenario.seed).spawn(2)
+        self.sensor_rng = np.random.default_rng(sensors_seed)
+        self.radio_rng = np.random.default_rng(radio_seed)
+        self.onboard = Onboard(exp)
+        self.radio = Radio(exp.network)
+        self.coop = Cooperation(exp.consensus, exp.estimator, exp.network, exp.theta0)
+        self.fleet = Fleet()
+        self.mu_s = exp.tyre.mu_s
+        self.step_index = 0
+        self.collisions = 0
+        self.vehicles_seen: set[str] = set()
+        self._finished = {k: [] for k in ("je_local", "je_coop", "je_mu_local", "je_mu_coop")}
+        self._sq = {"local": 0.0, "coop": 0.0}
+        self._exposure = 0.0
+        self.meta: dict = {}
+        fmt = exp.record.format
+        if folder is not None:
+            self.vehicles_table = folder.table("vehicles", VEHICLES_SCHEMA, fmt)
+            self.network_table = folder.table("network", NETWORK_SCHEMA, fmt)
+            self.edges_table = (
+                folder.table("edges", EDGES_SCHEMA, fmt) if exp.record.edges else None
+            )
+        else:
+            self.vehicles_table = self.network_table = self.edges_table = None
+
+    # ---------------------------------------------------------------- fleet bookkeeping
+
+    def _sync_fleet(self, obs, obs_row: dict[str, int]) -> None:
+        """Drop vehicles that left, add connected vehicles that appeared (with the prior)."""
+        fleet = self.fleet
+        gone = [v for v in fleet.ids if v not in obs_row]
+        for name in self._finished:
+            if gone:
+                self._finished[name].extend(fleet[name][fleet.rows(gone)].tolist())
+        fleet.remove(gone)
+        new = [v for v in obs.ids if v not in self.vehicles_seen]
+        self.vehicles_seen.update(new)
+        if not new:
+            return
+        draw = connected_share_draw(new, self.exp.scenario.seed)
+        joining = [v for v, u in zip(new, draw, strict=True) if u < self.exp.fleet.penetration]
+        if not joining:
+            return
+        idx = np.fromiter((obs_row[v] for v in joining), dtype=np.int64)
+        v_start = np.maximum(obs.speed[idx] - obs.accel[idx] * self.dt, 0.0)
+        theta_true = self.mu_s / obs.mu_true[idx]
+        n = len(joining)
+        columns = self.onboard.new_state(n, v_start, theta_true, self.exp.theta0)
+        columns.update(self.coop.new_state(n))
+        for name in (*self._finished, "exposure_s"):
+            columns[name] = np.zeros(n)
+        fleet.add(joining, columns)
+
+    # ---------------------------------------------------------------- one SUMO step
+
+    def step(self) -> None:
+        k = self.step_index
+        t0 = k * self.dt
+        self.traffic.apply_friction_events(t0 + self.dt)
+        obs = self.traffic.step()
+        t = obs.t
+        obs_row = {v: i for i, v in enumerate(obs.ids)}
+        self._sync_fleet(obs, obs_row)
+        self.collisions += len(obs.collisions)
+
+        fleet = self.fleet
+        idx = fleet.positions_in(obs_row)
+        theta_true = self.mu_s / obs.mu_true[idx]
+        if len(fleet):
+            v_start = np.maximum(obs.speed[idx] - obs.accel[idx] * self.dt, 0.0)
+            self.onboard.advance(
+                fleet.columns, v_start, obs.accel[idx], theta_true, t0, self.dt, self.sensor_rng
+            )
+            self._accumulate_errors(theta_true)
+
+        round_now = (k + 1) % self.round_every == 0
+        record_now = (k + 1) % self.record_every == 0
+        degree = np.zeros(len(fleet), dtype=np.int32)
+        if round_now and len(fleet):
+            degree = self._beacon_round(t, obs, idx, record_now)
+        self.traffic.apply_friction_caps(obs.ids, obs.mu_true)
+        if record_now and self.vehicles_table is not None:
+            self._record_vehicles(t, obs, idx, theta_true, degree)
+        self.step_index += 1
+
+    def _accumulate_errors(self, theta_true: np.ndarray) -> None:
+        """Je_i = ∫|θ̂_i − θ*_i| dt (paper eq. 36), in θ and in μ units, plus RMSE sums."""
+        c, dt, mu_s = self.fleet.columns, self.dt, self.mu_s
+        mu_true = mu_s / theta_true
+        for bank, theta in (("local", c["theta_local"]), ("coop", self.coop.estimate(c))):
+            c[f"je_{bank}"] += np.abs(theta - theta_true) * dt
+            err_mu = mu_s / theta - mu_true
+            c[f"je_mu_{bank}"] += np.abs(err_mu) * dt
+            self._sq[bank] += float(np.sum(err_mu**2)) * dt
+        c["exposure_s"] += dt
+        self._exposure += len(theta_true) * dt
+
+    def _beacon_round(self, t: float, obs, idx: np.ndarray, record_now: bool) -> np.ndarray:
+        """One beacon round: broadcast, radio, consensus (SPEC §6–§7); returns the degrees."""
+        fleet = self.fleet
+        positions = np.column_stack([obs.x[idx], obs.y[idx]])
+        segments = segment_ids(obs, idx, self.exp.consensus.segment_length_m)
+        payload = self.coop.beacon(t, fleet.columns)  # first: closes a `paper` window
+        links = self.radio.exchange(t, fleet.uid, positions, self.radio_rng, payload=payload)
+        result = self.coop.round(t, fleet.columns, links, segments)
+        if self.network_table is not None:
+            self.network_table.append({"t": sim_time(t), **result.stats})
+        if record_now and self.edges_table is not None:
+            ids = np.asarray(fleet.ids, dtype=object)
+            self.edges_table.append(
+                {
+                    "t": sim_time(t),
+                    "src": ids[links.src],
+                    "dst": ids[links.dst],
+                    "distance": links.distance,
+                    "delivered": links.delivered,
+                }
+            )
+        return result.degree
+
+    def _record_vehicles(self, t, obs, idx, theta_true, degree) -> None:
+        n = len(obs.ids)
+        role = np.full(n, ROLE_UNCONNECTED, dtype=object)
+        role[idx] = ROLE_CONNECTED
+        est = {k: np.full(n, np.nan) for k in ("theta_local", "theta_coop")}
+        deg = np.full(n, -1, dtype=np.int32)
+        c = self.fleet.columns
+        est["theta_local"][idx] = c["theta_local"]
+        est["theta_coop"][idx] = self.coop.estimate(c)
+        deg[idx] = degree
+        self.vehicles_table.append(
+            {
+                "t": sim_time(t),
+                "vehicle": np.asarray(obs.ids, dtype=object),
+                "role": role,
+                "x": obs.x,
+                "y": obs.y,
+                "speed": obs.speed,
+                "accel": obs.accel,
+                "lane": np.asarray(obs.lane_id, dtype=object),
+                "mu_true": obs.mu_true,
+                "theta_true": self.mu_s / obs.mu_true,
+                "theta_local": est["theta_local"],
+                "theta_coop": est["theta_coop"],
+                "mu_local": self.mu_s / est["theta_local"],
+                "mu_coop": self.mu_s / est["theta_coop"],
+                "degree": np.where(deg < 0, None, deg),
+            }
+        )
+
+    # ---------------------------------------------------------------- whole run
+
+    def run(self, progress: bool = True) -> dict:
+        bar = tqdm(
+            total=self.n_steps,
+            unit="step",
+            disable=not progress,
+            dynamic_ncols=True,
+            desc=self.exp.scenario.name,
+        )
+        with bar:
+            for _ in range(self.n_steps):
+                self.step()
+                bar.update()
+                if self.step_index % 50 == 0:
+                    sim_t = self.step_index * self.dt
+                    elapsed = bar.format_dict["elapsed"] or math.nan
+                    bar.set_postfix(t=f"{sim_t:.0f}s", rtf=f"{sim_t / elapsed:.1f}", refresh=False)
+        return self.summary()
+
+    def summary(self) -> dict:
+        c = self.fleet.columns
+        je = {
+            k: np.array(v + (c[k].tolist() if len(self.fleet) else []))
+            for k, v in self._finished.items()
+        }
+        exposure = self._exposure
+
+        def mean(a: np.ndarray) -> float:
+            return float(a.mean()) if a.size else math.nan
+
+        return {
+            "experiment": self.exp.scenario.name,
+            "seed": self.exp.scenario.seed,
+            "vehicles_total": len(self.vehicles_seen),
+            "connected_total": int(je["je_local"].size),
+            "duration_s": self.n_steps * self.dt,
+            "je_local_mean": mean(je["je_local"]),
+            "je_coop_mean": mean(je["je_coop"]),
+            "je_mu_local_mean": mean(je["je_mu_local"]),
+            "je_mu_coop_mean": mean(je["je_mu_coop"]),
+            "rmse_mu_local": math.sqrt(self._sq["local"] / exposure) if exposure else math.nan,
+            "rmse_mu_coop": math.sqrt(self._sq["coop"] / exposure) if exposure else math.nan,
+            "collisions": self.collisions,
+            "min_gap_m": math.nan,
+            "friction_violations": 0,
+            "mpc_solve_ms_p50": math.nan,
+            "mpc_solve_ms_p95": math.nan,
+        }

@@ -1,0 +1,173 @@
+"""Communication graphs (SPEC §6): the range graph of a beacon round, fixed topologies, and
+their connected components.
+
+Every graph is an undirected adjacency over n vehicles: a symmetric 0/1
+``scipy.sparse.csr_matrix`` without self-loops, in canonical form (indices sorted within each
+row, no duplicates), so that its entries can be read in row-major order (receiver, sender).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse import csgraph
+from scipy.spatial import cKDTree
+
+from coopest.config import NetworkConfig
+from coopest.errors import BadInput
+
+
+@dataclass(frozen=True)
+class DirectedLinks:
+    """Directed links src → dst of a graph, one per ordered pair, sorted by (dst, src).
+
+    `src`, `dst` are vertex indices (int64), `distance` is ‖p_dst − p_src‖ [m].
+    """
+
+    src: np.ndarray
+    dst: np.ndarray
+    distance: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.src)
+
+
+def range_graph(positions: np.ndarray, radius: float) -> sp.csr_matrix:
+    """Adjacency of the points within `radius` [m] of each other (‖p_i − p_j‖ ≤ R, SPEC §6).
+
+    `positions` has shape (N, 2) [m]. Built with a k-d tree (O(N log N + pairs)); returns the
+    symmetric 0/1 adjacency without self-loops, in canonical CSR form.
+    """
+    positions = _as_positions(positions)
+    pairs = cKDTree(positions).query_pairs(float(radius), output_type="ndarray")
+    return _adjacency_from_pairs(len(positions), pairs[:, 0], pairs[:, 1])
+
+
+def directed_links(adjacency: sp.csr_matrix, positions: np.ndarray) -> DirectedLinks:
+    """Both directions of every edge of a canonical adjacency, with the distance of each."""
+    positions = _as_positions(positions)
+    n = adjacency.shape[0]
+    if len(positions) != n:
+        raise ValueError(f"{len(positions)} positions for a graph of {n} vertices")
+    dst = np.repeat(np.arange(n), np.diff(adjacency.indptr))
+    src = adjacency.indices.astype(np.int64)
+    x, y = np.ascontiguousarray(positions.T)  # 1-D gathers are much cheaper than 2-D ones
+    dx = x[dst] - x[src]
+    dy = y[dst] - y[src]
+    return DirectedLinks(src=src, dst=dst, distance=np.sqrt(dx * dx + dy * dy))
+
+
+def range_links(positions: np.ndarray, radius: float) -> DirectedLinks:
+    """The directed links in range (both directions of every pair of `range_graph`)."""
+    return directed_links(range_graph(positions, radius), positions)
+
+
+def ring_lattice(n: int, degree: int) -> sp.csr_matrix:
+    """Ring lattice: vertex i linked to the `degree`/2 nearest vertices on each side.
+
+    `degree` must be even; with n ≤ degree every vertex reaches every other (complete graph).
+    """
+    if degree < 0 or degree % 2:
+        raise ValueError(f"ring lattice degree must be even and ≥ 0, got {degree}")
+    i = np.arange(n)
+    hops = np.arange(1, degree // 2 + 1)
+    a = np.repeat(i, len(hops))
+    b = (a + np.tile(hops, n)) % max(n, 1)
+    return _adjacency_from_pairs(n, *_unique_pairs(n, a, b))
+
+
+def path_graph(n: int) -> sp.csr_matrix:
+    """Path (platoon) 0 – 1 – … – n−1."""
+    i = np.arange(max(n - 1, 0))
+    return _adjacency_from_pairs(n, i, i + 1)
+
+
+def complete_graph(n: int) -> sp.csr_matrix:
+    """Every vertex linked to every other."""
+    a, b = np.triu_indices(n, 1)
+    return _adjacency_from_pairs(n, a, b)
+
+
+def edge_list_graph(n: int, edges: Sequence[tuple[int, int]] | np.ndarray) -> sp.csr_matrix:
+    """Undirected graph of an explicit edge list over vertices 0…n−1 (duplicates merged)."""
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    if e.size and (e.min() < 0 or e.max() >= n):
+        raise ValueError(f"edge endpoints must lie in [0, {n})")
+    if np.any(e[:, 0] == e[:, 1]):
+        raise ValueError("an edge joins a vertex to itself")
+    return _adjacency_from_pairs(n, *_unique_pairs(n, e[:, 0], e[:, 1]))
+
+
+def fixed_topology(network: NetworkConfig, n: int, *, strict: bool = False) -> sp.csr_matrix:
+    """The fixed graph of `network.topology` (ring, path, complete, edges) over n vehicles,
+    vertex k being the k-th connected vehicle in departure (uid) order.
+
+    While the fleet is still filling up (``strict=False``, the run-time use), a ring lattice
+    over n ≤ degree vehicles is complete and edges to vehicles not yet present are left out.
+    ``strict=True`` (validation with n = fleet.vehicles) refuses both with BadInput.
+    """
+    topology = network.topology
+    if topology == "ring":
+        if strict and n <= network.degree:
+            raise BadInput(
+                f"network.degree: a ring lattice of degree {network.degree} needs more than "
+                f"{network.degree} vehicles, the fleet has {n}"
+            )
+        return ring_lattice(n, network.degree)
+    if topology == "path":
+        return path_graph(n)
+    if topology == "complete":
+        return complete_graph(n)
+    if topology == "edges":
+        edges = np.asarray(network.edges, dtype=np.int64).reshape(-1, 2)
+        for k, (a, b) in enumerate(edges):
+            if a < 0 or b < 0 or a == b or (strict and max(a, b) >= n):
+                raise BadInput(
+                    f"network.edges[{k}]: ({a}, {b}) must join two different vehicles in [0, {n})"
+                )
+        return edge_list_graph(n, edges[edges.max(axis=1, initial=-1) < n])
+    raise ValueError(f"network.topology {topology!r} is not a fixed topology")
+
+
+def connected_components(adjacency: sp.spmatrix) -> tuple[int, np.ndarray]:
+    """Number of connected components and the component label of every vertex."""
+    count, labels = csgraph.connected_components(adjacency, directed=False)
+    return int(count), labels
+
+
+# --------------------------------------------------------------------------------------------
+
+
+def _as_positions(positions: np.ndarray) -> np.ndarray:
+    p = np.asarray(positions, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValueError(f"positions must have shape (N, 2), got {p.shape}")
+    return p
+
+
+def _unique_pairs(n: int, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each undirected pair once, without self-loops."""
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    keys = np.unique((lo * n + hi)[lo != hi])
+    return keys // n, keys % n
+
+
+def _adjacency_from_pairs(n: int, a: np.ndarray, b: np.ndarray) -> sp.csr_matrix:
+    """Canonical symmetric 0/1 CSR adjacency of undirected pairs (a_k, b_k), a_k ≠ b_k, each
+    pair given once. Entries are sorted by (row, column) with two stable counting sorts
+    (linear time), which is cheaper than a comparison sort of the pair keys."""
+    m = len(a)
+    small = np.int16 if n <= np.iinfo(np.int16).max else np.int32  # int16: numpy radix sort
+    rows = np.empty(2 * m, dtype=small)
+    cols = np.empty(2 * m, dtype=small)
+    rows[:m], rows[m:] = a, b
+    cols[:m], cols[m:] = b, a
+    order = np.argsort(cols, kind="stable")
+    order = order[np.argsort(rows[order], kind="stable")]
+    indptr = np.zeros(n + 1, dtype=np.int32 if 2 * m < 2**31 else np.int64)
+    np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
+    indices = cols[order].astype(indptr.dtype)
+    return sp.csr_matrix((np.ones(2 * m), indices, indptr), shape=(n, n))

@@ -1,0 +1,127 @@
+"""On-board sensor models (SPEC §4): accelerometer, wheel encoder, vehicle-speed sources, faults.
+
+    a_meas = F_n·μ/m + N(0, σ_a²) = g·μ + N(0, σ_a²),     μ_meas = a_meas/g
+    ω_meas = ω + N(0, σ_ω²)
+
+The vehicle speed v in vr = r·ω − v comes from `sensors.speed_source`:
+
+- ``exact``: SUMO's speed;
+- ``reference_wheel``: a non-driven wheel, v + bias + N(0, σ_v²);
+- ``integrated_accel``: the paper's v̂ = ∫a_meas dt, corrected at every GNSS fix
+  (gnss_rate_hz) by v̂ ← v̂ + k·(v + N(0, σ_gnss²) − v̂).
+
+A faulty vehicle's speed sensor adds a bias or is stuck at a value; a ``lying`` vehicle
+measures honestly but broadcasts a fixed θ (its `lying_theta` column; the cooperation layer
+applies it). The noise arguments are standard normal draws (the kernel draws them from the
+run's generator); the formulas are numpy on scalars or arrays and numba-compiled in the
+kernel.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+from numba.extending import register_jitable
+
+from coopest.physics.numeric import where
+from coopest.physics.wheel import GRAVITY
+
+if TYPE_CHECKING:
+    from coopest.config import SensorConfig, SensorFaultConfig
+
+SPEED_SOURCES = ("exact", "reference_wheel", "integrated_accel")
+
+
+class SensorConstants(NamedTuple):
+    """Sensor parameters in the form the kernels take."""
+
+    accel_sigma: float  # σ_a [m/s²]
+    encoder_sigma: float  # σ_ω [rad/s]
+    speed_source: int  # index into SPEED_SOURCES
+    speed_sigma: float  # σ_v [m/s] (reference_wheel)
+    gnss_sigma: float  # σ_gnss [m/s] (integrated_accel)
+    gnss_gain: float  # k [-] (integrated_accel)
+
+    @classmethod
+    def of(cls, sensors: SensorConfig) -> SensorConstants:
+        return cls(
+            accel_sigma=sensors.accel_sigma,
+            encoder_sigma=sensors.encoder_sigma,
+            speed_source=SPEED_SOURCES.index(sensors.speed_source),
+            speed_sigma=sensors.speed_sigma,
+            gnss_sigma=sensors.gnss_sigma,
+            gnss_gain=sensors.gnss_gain,
+        )
+
+
+@register_jitable
+def accelerometer(mu, noise, s):
+    """a_meas = g·μ + σ_a·noise [m/s²] (F_n·μ/m with F_n = m·g)."""
+    return GRAVITY * mu + s.accel_sigma * noise
+
+
+@register_jitable
+def encoder(omega, noise, s):
+    """ω_meas = ω + σ_ω·noise [rad/s]."""
+    return omega + s.encoder_sigma * noise
+
+
+@register_jitable
+def reference_wheel_speed(v, noise, s):
+    """v + σ_v·noise [m/s] from a non-driven wheel (its bias is in the per-vehicle column)."""
+    return v + s.speed_sigma * noise
+
+
+@register_jitable
+def integrated_speed(v_hat, a_meas, h):
+    """v̂ + h·a_meas [m/s]: one step of the integrated accelerometer."""
+    return v_hat + h * a_meas
+
+
+@register_jitable
+def gnss_correction(v_hat, v, noise, s):
+    """v̂ + k·(v + σ_gnss·noise − v̂) [m/s]: a GNSS speed fix."""
+    return v_hat + s.gnss_gain * (v + s.gnss_sigma * noise - v_hat)
+
+
+@register_jitable
+def faulty_speed(v_meas, bias, stuck):
+    """The speed the estimator gets [m/s]: v_meas + bias, or `stuck` where it is not NaN."""
+    return where(np.isnan(stuck), v_meas + bias, stuck)
+
+
+def gnss_fixes(t0: float, n_sub: int, h: float, rate_hz: float) -> np.ndarray:
+    """Which substep ends (t0 + (k+1)·h, k < n_sub) carry a GNSS fix at `rate_hz` [bool]."""
+    ticks = np.floor(np.round((t0 + h * np.arange(n_sub + 1)) * rate_hz, 9))
+    return np.diff(ticks) > 0
+
+
+def fault_columns(
+    vehicle_ids: Sequence[str],
+    faults: Sequence[SensorFaultConfig],
+    rng: np.random.Generator,
+) -> dict[str, np.ndarray]:
+    """Per-vehicle fault columns for new vehicles: speed bias [m/s], stuck speed [m/s] (NaN =
+    not stuck) and the θ a lying broadcaster sends (NaN = honest).
+
+    A vehicle is faulty if its id is listed in a fault, or with probability `fraction` (one
+    uniform draw per fault and vehicle, so the same seed picks the same vehicles).
+    """
+    n = len(vehicle_ids)
+    columns = {
+        "speed_bias": np.zeros(n),
+        "speed_stuck": np.full(n, np.nan),
+        "lying_theta": np.full(n, np.nan),
+    }
+    ids = np.asarray(vehicle_ids, dtype=object)
+    for fault in faults:
+        hit = np.isin(ids, list(fault.vehicles)) | (rng.random(n) < fault.fraction)
+        if fault.kind == "bias":
+            columns["speed_bias"][hit] += fault.value
+        elif fault.kind == "stuck":
+            columns["speed_stuck"][hit] = fault.value
+        else:
+            columns["lying_theta"][hit] = fault.value
+    return columns

@@ -1,0 +1,545 @@
+"""The SUMO adapter (SPEC §2, §3): start SUMO, step it, read every vehicle in bulk, make friction
+physical (friction-limited accel/decel) and apply timed friction events.
+
+This module and its siblings in coopest/sim/ are the only code that imports libsumo / traci /
+sumolib. One libsumo simulation per process (a libsumo limit): close() one before starting the
+next. `gui=True` runs the same command in sumo-gui over TraCI instead.
+
+Per SUMO step the loop does::
+
+    obs = sim.step()                                # simulationStep, due friction events, bulk read
+    ...                                             # physics, estimation, consensus on obs
+    sim.apply_friction_caps(obs.ids, obs.mu_true)   # caps for the next step
+
+Time: `Observation.t` and friction event times count from the start of the run (SUMO's begin
+time, 0 for generated scenarios, whatever a .sumocfg says otherwise).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import gzip
+import math
+import os
+import subprocess
+import xml.etree.ElementTree as ET
+import xml.parsers.expat
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+import libsumo
+import numpy as np
+import traci
+import traci.constants as tc
+from traci.exceptions import FatalTraCIError, TraCIException
+
+from coopest.config import Experiment, ScenarioConfig, friction_of
+from coopest.errors import BadInput
+from coopest.physics.wheel import GRAVITY
+from coopest.road import RoadTruth
+from coopest.sim import nets
+from coopest.sim.demand import RoadGraph, write_demand
+
+_DEMAND_STREAM = 0x5D3A  # seeds the demand generator apart from the loop's streams
+_TRACI_VARS = (
+    tc.VAR_POSITION,
+    tc.VAR_SPEED,
+    tc.VAR_ACCELERATION,
+    tc.VAR_LANE_ID,
+    tc.VAR_LANEPOSITION,
+)
+# What friction limits (SPEC §3): accel, decel and emergency decel, and the apparent decel
+# that other drivers assume of the vehicle (SUMO's default makes it equal to decel; left at the
+# dry value, followers on ice would expect their leader to brake harder than ice allows and
+# crawl at a fraction of the speed their own gap permits).
+_CAPPED = ("Accel", "Decel", "EmergencyDecel", "ApparentDecel")
+
+
+def _raw_getter(name: str):
+    """libsumo's SWIG function vehicle_get<name>, else the public libsumo.vehicle.get<name>."""
+    raw = getattr(getattr(libsumo, "_libsumo", None), f"vehicle_get{name}", None)
+    return raw or getattr(libsumo.vehicle, f"get{name}")
+
+
+_get_position, _get_speed, _get_acceleration, _get_lane_id, _get_lane_position = map(
+    _raw_getter, ("Position", "Speed", "Acceleration", "LaneID", "LanePosition")
+)
+_SUMO_ERRORS = (libsumo.TraCIException, libsumo.FatalTraCIError, TraCIException, FatalTraCIError)
+
+
+class Collision(NamedTuple):
+    """One collision reported by SUMO in the last step."""
+
+    collider: str
+    victim: str
+    collider_type: str
+    victim_type: str
+    collider_speed: float  # [m/s]
+    victim_speed: float  # [m/s]
+    kind: str  # SUMO's collision type: collision, frontal, side, ...
+    lane: str
+    pos: float  # [m] along `lane`
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Every vehicle in the network after one SUMO step, as arrays in `ids` order."""
+
+    t: float  # [s] since the start of the run
+    ids: tuple[str, ...]
+    x: np.ndarray  # [m]
+    y: np.ndarray  # [m]
+    speed: np.ndarray  # [m/s]
+    accel: np.ndarray  # [m/s²] SUMO's acceleration over the last step
+    lane_id: tuple[str, ...]
+    lane: np.ndarray  # row in SumoSimulation.road (NO_LANE = -1 when on no known lane)
+    lane_index: np.ndarray  # lane number on its edge, 0 = rightmost
+    edge: np.ndarray  # index into `edge_ids`
+    lane_pos: np.ndarray  # [m] along the lane
+    road_edge: np.ndarray  # edge index for road segments: a junction lane counts as the next edge
+    road_pos: np.ndarray  # [m] along road_edge (0 on junction lanes)
+    vtype: tuple[str, ...]
+    mu_true: np.ndarray  # true peak friction under each vehicle [-] (NaN when on no lane)
+    departed: tuple[str, ...]  # entered the network in this step
+    arrived: tuple[str, ...]  # left it in this step
+    teleport_start: tuple[str, ...]
+    teleport_end: tuple[str, ...]
+    collisions: tuple[Collision, ...]  # collisions that began in this step
+    edge_ids: tuple[str, ...]  # edge names (shared by every observation)
+
+    @property
+    def edge_id(self) -> np.ndarray:
+        """SUMO edge id of each vehicle."""
+        return np.asarray(self.edge_ids, dtype=object)[self.edge]
+
+
+class SumoSimulation:
+    """One SUMO run of an experiment.
+
+    Parameters
+    ----------
+    exp : the experiment (scenario, road, fleet sections are used here).
+    workdir : a folder this object owns: generated routes, the run-time ring, sumo.log.
+    gui : run sumo-gui over TraCI instead of libsumo.
+    backend : "libsumo" (default) or "traci" (implied by gui; without gui it runs the plain
+        `sumo` binary over TraCI, which is what tests use to check the TraCI read path).
+    """
+
+    def __init__(self, exp: Experiment, workdir: Path, gui: bool = False, backend: str = "libsumo"):
+        self.exp = exp
+        self.workdir = Path(workdir)
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        self.log_file = self.workdir / "sumo.log"
+        self.use_traci = gui or backend == "traci"
+        self.main_file, self.net_file, routes = self._scenario_files()
+        self.command = sumo_command(exp.scenario, self.net_file, routes, self.log_file, gui)
+        self._sumo = self._start()
+        try:
+            self.sumo_version = self._sumo.getVersion()[1]
+            self.begin_s = self._sumo.simulation.getTime()
+            self.road = self._read_road()
+            self._events = self._resolve_events()
+        except BaseException:
+            self.close()  # one libsumo per process: never leave a half-started one behind
+            raise
+        self._next_event = 0
+        self._vtype_of: dict[str, str] = {}
+        self._limits_of_type: dict[str, tuple[float, ...]] = {}
+        self._obs_ids: tuple[str, ...] = ()
+        self._obs_vtypes: tuple[str, ...] = ()
+        self._cap_ids: tuple[str, ...] = ()
+        self._cap_base = np.empty((0, len(_CAPPED)))
+        self._cap_applied = np.empty((0, len(_CAPPED)))
+        self._colliding: set[tuple[str, str]] = set()
+        self.apply_friction_events(0.0)
+
+    # ------------------------------------------------------------------------ start-up
+
+    def _scenario_files(self) -> tuple[Path, Path, Path | None]:
+        """(file named in errors, network file, generated route file or None)."""
+        s = self.exp.scenario
+        if s.ring_length_m and (s.net != "ring" or s.net_file or s.sumocfg):
+            raise BadInput("scenario.ring_length_m: only for net = ring (no net_file, no sumocfg)")
+        if s.sumocfg is not None:
+            return s.sumocfg, _net_of_sumocfg(s.sumocfg), None
+        if s.net_file is not None:
+            net = s.net_file
+        elif s.ring_length_m:
+            net = nets.build_ring(self.workdir / "ring", s.ring_length_m)
+        else:
+            net = nets.builtin_net(s.net)
+        _check_well_formed(net)
+        rng = np.random.default_rng([s.seed, _DEMAND_STREAM])
+        demand = write_demand(
+            net,
+            self.exp.fleet,
+            s.duration_s,
+            rng,
+            self.workdir / "demand.rou.xml",
+            self.exp.road.brake_margin,
+        )
+        return net, net, demand.route_file
+
+    def _start(self):
+        os.environ["SUMO_HOME"] = str(nets.SUMO_HOME)  # SUMO finds its XML schemata there
+        try:
+            if self.use_traci:
+                traci.start(self.command, stdout=subprocess.DEVNULL)
+                return traci
+            libsumo.start(self.command)
+            return libsumo
+        except _SUMO_ERRORS as exc:
+            raise BadInput(f"{self.main_file}: SUMO cannot load it: {self._why(exc)}") from None
+
+    def _why(self, exc: Exception) -> str:
+        """One line: SUMO's last error report in sumo.log (consecutive error lines and the
+        indented lines after them), else the exception text."""
+        text = self.log_file.read_text(errors="replace") if self.log_file.exists() else ""
+        report: list[str] = []
+        in_report = False
+        for line in text.splitlines():
+            is_error, continues = line.startswith("Error:"), line[:1].isspace()
+            if is_error and not in_report:
+                report = []
+            if is_error or (in_report and continues):
+                report.append(line.removeprefix("Error:").strip())
+            in_report = is_error or (in_report and continues)
+        report = [r for r in report if r] or [ln.strip() for ln in str(exc).splitlines()]
+        return " ".join(r for r in report if r)[:300] or type(exc).__name__
+
+    def _read_road(self) -> RoadTruth:
+        """Lane friction read once from SUMO, overridden by the experiment's segments."""
+        lane_api = self._sumo.lane
+        lanes = lane_api.getIDList()
+        edges = [lane_api.getEdgeID(k) for k in lanes]
+        road_edges = [
+            self._leads_to(k) if k.startswith(":") else e for k, e in zip(lanes, edges, strict=True)
+        ]
+        road = RoadTruth(
+            lanes,
+            edges,
+            [lane_api.getLength(k) for k in lanes],
+            [lane_api.getFriction(k) for k in lanes],
+            self.exp.road.segments,
+            road_edges,
+        )
+        # a segment over a whole lane is also SUMO's friction of that lane (sumo-gui shows it)
+        for i, seg in enumerate(self.exp.road.segments):
+            for row in road.lanes_of(seg.edge, seg.lane, f"road.segments[{i}]"):
+                if seg.start_m <= 0 and seg.end_m >= road.lane_length[row]:
+                    lane_api.setFriction(road.lane_ids[row], friction_of(seg))
+        return road
+
+    def _leads_to(self, lane: str) -> str:
+        """The normal edge a junction lane leads to (itself when it leads nowhere)."""
+        here = lane
+        for _ in range(8):
+            links = self._sumo.lane.getLinks(here)
+            if not links:
+                break
+            here = links[0][0]
+            if not here.startswith(":"):
+                return self._sumo.lane.getEdgeID(here)
+        return self._sumo.lane.getEdgeID(lane)
+
+    def _resolve_events(self) -> list[tuple[float, np.ndarray, float]]:
+        events = [
+            (ev.t_s, self.road.lanes_of(ev.edge, ev.lane, f"road.events[{i}]"), friction_of(ev))
+            for i, ev in enumerate(self.exp.road.events)
+        ]
+        return sorted(events, key=lambda e: e[0])
+
+    # ------------------------------------------------------------------------ per step
+
+    def step(self) -> Observation:
+        """One simulationStep, the friction events now due, then every vehicle in bulk."""
+        sim = self._sumo.simulation
+        try:
+            self._sumo.simulationStep()
+        except _SUMO_ERRORS as exc:
+            raise BadInput(f"{self.main_file}: SUMO stopped: {self._why(exc)}") from None
+        t = sim.getTime() - self.begin_s
+        self.apply_friction_events(t)
+        departed = sim.getDepartedIDList()
+        self._note_departures(departed)
+        ids = self._sumo.vehicle.getIDList()
+        xy, speed, accel, lane_id, lane_pos = (
+            self._read_traci(ids) if self.use_traci else self._read_libsumo(ids)
+        )
+        road = self.road
+        lane = road.rows(lane_id)
+        if ids != self._obs_ids:
+            self._obs_ids = ids
+            self._obs_vtypes = tuple(self._vtype(v) for v in ids)
+        return Observation(
+            t=t,
+            ids=ids,
+            x=xy[:, 0],
+            y=xy[:, 1],
+            speed=speed,
+            accel=accel,
+            lane_id=lane_id,
+            lane=lane,
+            lane_index=road.lane_number[lane],
+            edge=road.lane_edge[lane],
+            lane_pos=lane_pos,
+            road_edge=road.lane_road_edge[lane],
+            road_pos=np.where(road.lane_on_junction[lane], 0.0, lane_pos),
+            vtype=self._obs_vtypes,
+            mu_true=road.mu(lane, lane_pos),
+            departed=departed,
+            arrived=sim.getArrivedIDList(),
+            teleport_start=sim.getStartingTeleportIDList(),
+            teleport_end=sim.getEndingTeleportIDList(),
+            collisions=self._new_collisions(sim.getCollisions()),
+            edge_ids=road.edge_ids,
+        )
+
+    def _new_collisions(self, reported) -> tuple[Collision, ...]:
+        """The collisions that began in this step (SUMO reports one every step it lasts)."""
+        pairs = {(c.collider, c.victim) for c in reported}
+        new = tuple(
+            _collision(c) for c in reported if (c.collider, c.victim) not in self._colliding
+        )
+        self._colliding = pairs
+        return new
+
+    def _read_libsumo(self, ids: tuple[str, ...]):
+        """Plain getters mapped over the id list: the fastest bulk read with libsumo (measured:
+        faster than subscriptions; the SWIG functions without their Python wrappers save a
+        further third)."""
+        n = len(ids)
+        xy = np.array(list(map(_get_position, ids)), dtype=float).reshape(n, 2)
+        speed = np.fromiter(map(_get_speed, ids), float, n)
+        accel = np.fromiter(map(_get_acceleration, ids), float, n)
+        lane_id = tuple(map(_get_lane_id, ids))
+        lane_pos = np.fromiter(map(_get_lane_position, ids), float, n)
+        return xy, speed, accel, lane_id, lane_pos
+
+    def _read_traci(self, ids: tuple[str, ...]):
+        """Variable subscriptions (one per vehicle, made at departure): the bulk read over TCP."""
+        results = self._sumo.vehicle.getAllSubscriptionResults()
+        rows = [results[v] for v in ids]
+        n = len(ids)
+        xy = np.array([r[tc.VAR_POSITION] for r in rows], dtype=float).reshape(n, 2)
+        speed = np.fromiter((r[tc.VAR_SPEED] for r in rows), float, n)
+        accel = np.fromiter((r[tc.VAR_ACCELERATION] for r in rows), float, n)
+        lane_id = tuple(r[tc.VAR_LANE_ID] for r in rows)
+        lane_pos = np.fromiter((r[tc.VAR_LANEPOSITION] for r in rows), float, n)
+        return xy, speed, accel, lane_id, lane_pos
+
+    def _note_departures(self, departed: Sequence[str]) -> None:
+        vehicle = self._sumo.vehicle
+        for v in departed:
+            self._vtype_of[v] = vehicle.getTypeID(v)
+            if self.use_traci:
+                vehicle.subscribe(v, _TRACI_VARS)
+
+    def _vtype(self, vehicle_id: str) -> str:
+        if vehicle_id not in self._vtype_of:  # departed before a step we saw (never in a run)
+            self._vtype_of[vehicle_id] = self._sumo.vehicle.getTypeID(vehicle_id)
+        return self._vtype_of[vehicle_id]
+
+    def _type_limits(self, type_id: str) -> tuple[float, ...]:
+        """The vType's dry-road values [m/s²] of the capped quantities (_CAPPED order)."""
+        if type_id not in self._limits_of_type:
+            vt = self._sumo.vehicletype
+            self._limits_of_type[type_id] = tuple(
+                getattr(vt, f"get{name}")(type_id) for name in _CAPPED
+            )
+        return self._limits_of_type[type_id]
+
+    # ------------------------------------------------------------------------ friction
+
+    def apply_friction_caps(self, ids: Sequence[str], mu_true: np.ndarray) -> None:
+        """Friction-limited traffic (SPEC §3): each vehicle's accel, decel, emergency decel
+        (and apparent decel) become min(vType value, η·μ_true·g) [m/s²]; vehicles back on
+        better road get their vType values again. TraCI is called only for the values that
+        change. A vehicle with NaN μ_true (on no lane) keeps its vType values."""
+        ids = tuple(ids)
+        if ids != self._cap_ids:
+            self._realign_caps(ids)
+        limit = self.exp.road.brake_margin * np.asarray(mu_true, dtype=float) * GRAVITY
+        new = np.fmin(self._cap_base, limit[:, None])
+        changed = new != self._cap_applied
+        vehicle = self._sumo.vehicle
+        for column, name in enumerate(_CAPPED):
+            setter = getattr(vehicle, f"set{name}")
+            for row in np.flatnonzero(changed[:, column]):
+                setter(ids[row], float(new[row, column]))
+        self._cap_applied = new
+
+    def _realign_caps(self, ids: tuple[str, ...]) -> None:
+        """Carry the applied caps over to a new id list; a new vehicle has its vType values."""
+        old_row = {v: k for k, v in enumerate(self._cap_ids)}
+        rows = np.fromiter((old_row.get(v, -1) for v in ids), np.int64, len(ids))
+        base = np.array([self._type_limits(self._vtype(v)) for v in ids], dtype=float)
+        base = base.reshape(len(ids), len(_CAPPED))
+        known = rows >= 0
+        applied = base.copy()
+        applied[known] = self._cap_applied[rows[known]]
+        self._cap_ids, self._cap_base, self._cap_applied = ids, base, applied
+
+    def apply_friction_events(self, t: float) -> int:
+        """Apply the timed friction events due at time `t` [s since the start] (SUMO's lane
+        friction via lane.setFriction, and the road truth); returns how many were applied."""
+        applied = 0
+        while (
+            self._next_event < len(self._events) and self._events[self._next_event][0] <= t + 1e-9
+        ):
+            _, rows, mu = self._events[self._next_event]
+            for row in rows:
+                self._sumo.lane.setFriction(self.road.lane_ids[row], mu)
+            self.road.set_lane_mu(rows, mu)
+            self._next_event += 1
+            applied += 1
+        return applied
+
+    # ------------------------------------------------------------------------ the ego
+
+    def main_route(self) -> tuple[str, ...]:
+        """The network's main route (ego.route empty): a ring's cycle, repeated to outlast the
+        run, else the longest of the shortest entry → exit paths."""
+        graph = RoadGraph.read(self.net_file)
+        route = graph.main_route()
+        if graph.cycle_from(route[0]) is None:
+            return tuple(route)
+        lap = sum(graph.length(e) for e in route)
+        return tuple(route) * (math.ceil(self.exp.scenario.duration_s * 40.0 / lap) + 1)
+
+    def insert_vehicle(
+        self,
+        vehicle_id: str,
+        route: Sequence[str],
+        type_id: str = "DEFAULT_VEHTYPE",
+        depart_pos: float = 0.0,
+        depart_speed: float = 0.0,
+        lane: int = 0,
+    ) -> None:
+        """Insert a vehicle now on `route` (edge ids); it appears in the next step's
+        `departed`."""
+        route_id = f"{vehicle_id}:route"
+        self._sumo.route.add(route_id, list(route))
+        self._sumo.vehicle.add(
+            vehicle_id,
+            route_id,
+            typeID=type_id,
+            depart="now",
+            departLane=str(lane),
+            departPos=f"{depart_pos:g}",
+            departSpeed=f"{depart_speed:g}",
+        )
+
+    def set_speed(self, vehicle_id: str, speed: float) -> None:
+        """Command a speed [m/s] for the next step (negative = back to the driver model)."""
+        self._sumo.vehicle.setSpeed(vehicle_id, speed)
+
+    def set_speed_mode(self, vehicle_id: str, mode: int) -> None:
+        """SUMO speed mode bit field (31 = all checks, 0 = none)."""
+        self._sumo.vehicle.setSpeedMode(vehicle_id, mode)
+
+    def set_lane_change_mode(self, vehicle_id: str, mode: int) -> None:
+        """SUMO lane change mode bit field (0 = no autonomous lane changes)."""
+        self._sumo.vehicle.setLaneChangeMode(vehicle_id, mode)
+
+    def change_sublane(self, vehicle_id: str, lateral_m: float) -> None:
+        """Move laterally by `lateral_m` [m] (left positive; needs the sublane model)."""
+        self._sumo.vehicle.changeSublane(vehicle_id, lateral_m)
+
+    def change_lane(self, vehicle_id: str, lane: int, duration_s: float) -> None:
+        """Change to lane index `lane` and stay there for `duration_s`."""
+        self._sumo.vehicle.changeLane(vehicle_id, lane, duration_s)
+
+    # ------------------------------------------------------------------------ end
+
+    def close(self) -> None:
+        """End the SUMO run (idempotent)."""
+        if self._sumo is not None:
+            with contextlib.suppress(_SUMO_ERRORS):
+                self._sumo.close()
+            self._sumo = None
+
+    def __enter__(self) -> SumoSimulation:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def sumo_command(
+    s: ScenarioConfig, net_file: Path, routes: Path | None, log_file: Path, gui: bool = False
+) -> list[str]:
+    """The SUMO command line of a run, built explicitly: the scenario (a .sumocfg, or the
+    network and the generated routes), then what coopest owns (step length, seed, collision
+    checking and action, logging, the sublane model), then `scenario.sumo_args` verbatim."""
+    binary = nets.binary("sumo-gui" if gui else "sumo")
+    if s.sumocfg is not None:
+        command = [binary, "--configuration-file", str(s.sumocfg)]
+    else:
+        command = [binary, "--net-file", str(net_file), "--route-files", str(routes)]
+    command += [
+        "--step-length", f"{s.step_length_s:g}",
+        "--seed", str(s.seed),
+        "--collision.check-junctions", "true",
+        "--collision.action", s.collision_action,
+        "--collision.mingap-factor", "0",  # physical contact only, not minGap intrusions
+        "--no-step-log", "true",
+        "--error-log", str(log_file),
+    ]  # fmt: skip
+    if not s.sumo_warnings:
+        command += ["--no-warnings", "true"]
+    if s.lateral_resolution_m > 0:
+        command += ["--lateral-resolution", f"{s.lateral_resolution_m:g}"]
+    if gui:
+        command += ["--start", "true", "--quit-on-end", "true"]
+    return command + list(s.sumo_args)
+
+
+def _collision(c) -> Collision:
+    return Collision(
+        c.collider,
+        c.victim,
+        c.colliderType,
+        c.victimType,
+        c.colliderSpeed,
+        c.victimSpeed,
+        c.type,
+        c.lane,
+        c.pos,
+    )
+
+
+def _net_of_sumocfg(cfg: Path) -> Path:
+    """The net-file a .sumocfg names (relative to the .sumocfg), checked for well-formed XML."""
+    try:
+        root = ET.parse(cfg).getroot()
+    except ET.ParseError as exc:
+        raise BadInput(f"{cfg}: malformed XML ({exc})") from None
+    node = root.find("./input/net-file")
+    if node is None:
+        node = root.find(".//net-file")
+    if node is None or not node.get("value"):
+        raise BadInput(f"{cfg}: names no <net-file>")
+    net = (cfg.parent / node.get("value")).resolve()
+    if not net.is_file():
+        raise BadInput(f"{cfg}: its net-file {net} does not exist")
+    _check_well_formed(net)
+    return net
+
+
+def _check_well_formed(path: Path) -> None:
+    """Parse `path` (gzipped or not) with expat: SUMO crashes on a malformed network instead of
+    reporting it, so it is checked before SUMO sees it."""
+    parser = xml.parsers.expat.ParserCreate()
+    opener = gzip.open if path.suffix == ".gz" else open
+    try:
+        with opener(path, "rb") as stream:
+            while chunk := stream.read(1 << 20):
+                parser.Parse(chunk, False)
+            parser.Parse(b"", True)
+    except xml.parsers.expat.ExpatError as exc:
+        raise BadInput(f"{path}: malformed XML ({exc})") from None
+    except (OSError, EOFError) as exc:
+        raise BadInput(f"{path}: cannot read ({exc})") from None

@@ -1,0 +1,248 @@
+"""Consensus weight designs and convergence conditions (SPEC §7, paper eqs. 5–7, 18;
+Xiao & Boyd 2004)."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from coopest.config import ConsensusConfig
+from coopest.consensus import weight_matrix
+from coopest.consensus.weights import (
+    WEIGHT_DESIGNS,
+    check_fixed_topology,
+    convergence,
+    convergence_rate,
+)
+from coopest.errors import BadInput
+from coopest.network.graph import (
+    complete_graph,
+    connected_components,
+    edge_list_graph,
+    path_graph,
+    ring_lattice,
+)
+
+
+def random_connected_graph(seed, n, p):
+    """A random spanning tree plus each other pair with probability p."""
+    rng = np.random.default_rng(seed)
+    tree = [(i, int(rng.integers(0, i))) for i in range(1, n)]
+    extra = [(i, j) for i in range(n) for j in range(i) if rng.random() < p]
+    return edge_list_graph(n, tree + extra)
+
+
+def random_graph(seed, n, p):
+    """Possibly disconnected."""
+    rng = np.random.default_rng(seed)
+    return edge_list_graph(n, [(i, j) for i in range(n) for j in range(i) if rng.random() < p])
+
+
+def laplacian_spectrum(adjacency):
+    a = adjacency.toarray()
+    return np.linalg.eigvalsh(np.diag(a.sum(1)) - a)
+
+
+def dense_rho(w):
+    """ρ(W − 11ᵀ/n) of a connected graph's W, from its eigen-decomposition."""
+    n = w.shape[0]
+    return np.abs(np.linalg.eigvals(w.toarray() - 1.0 / n)).max()
+
+
+def design_alpha(scheme, adjacency):
+    """A convergent α for the constant design: half the bound 2/λ1."""
+    return 1.0 / laplacian_spectrum(adjacency)[-1] if scheme == "constant" else None
+
+
+graphs = st.tuples(st.integers(0, 2**32 - 1), st.integers(2, 11), st.floats(0.0, 0.7))
+
+
+@pytest.mark.parametrize("scheme", WEIGHT_DESIGNS)
+@settings(max_examples=12, deadline=None)
+@given(graph=graphs)
+def test_every_design_is_doubly_stochastic_and_contracts_at_rho(scheme, graph):
+    adjacency = random_connected_graph(*graph)
+    n = adjacency.shape[0]
+    w = weight_matrix(adjacency, scheme, design_alpha(scheme, adjacency))
+    assert w.format == "csr" and w.has_canonical_format
+    dense = w.toarray()
+    np.testing.assert_allclose(dense.sum(axis=1), 1.0, atol=1e-12)  # W1 = 1      (eq. 6)
+    np.testing.assert_allclose(dense.sum(axis=0), 1.0, atol=1e-12)  # 1ᵀW = 1ᵀ    (eq. 5)
+    np.testing.assert_allclose(dense, dense.T, atol=1e-12)  # every design is symmetric
+    off_graph = (adjacency.toarray() == 0) & ~np.eye(n, dtype=bool)
+    assert np.all(dense[off_graph] == 0)
+
+    rho = dense_rho(w)
+    assert convergence_rate(w) == pytest.approx(rho, abs=1e-9)
+    assert rho < 1 - 1e-6
+    # measured contraction per iteration of a disagreement vector (power iteration on 1⊥;
+    # the round-off that leaks into the average, which W keeps, is removed each step)
+    rng = np.random.default_rng(graph[0])
+    e = rng.normal(size=n)
+    ratio = 0.0
+    for _ in range(300):
+        e -= e.mean()
+        e /= np.linalg.norm(e)
+        f = w @ e
+        ratio = np.linalg.norm(f - f.mean())
+        if ratio < 1e-13:  # ρ = 0: exact average in one step
+            break
+        e = f
+    assert ratio == pytest.approx(rho, abs=1e-3)
+
+
+@pytest.mark.parametrize("scheme", WEIGHT_DESIGNS)
+@settings(max_examples=10, deadline=None)
+@given(graph=graphs)
+def test_iterations_preserve_every_component_average_and_obey_rho(scheme, graph):
+    adjacency = random_graph(*graph)
+    n = adjacency.shape[0]
+    alpha = 0.9 / max(laplacian_spectrum(adjacency)[-1], 1.0)
+    w = weight_matrix(adjacency, scheme, alpha)
+    _, labels = connected_components(adjacency)
+    rng = np.random.default_rng(graph[0])
+    x0 = rng.uniform(1, 3, n)
+    target = (np.bincount(labels, x0) / np.bincount(labels))[labels]
+    rho = convergence_rate(w)
+    x = x0
+    for k in range(1, 31):
+        x = w @ x
+        means = np.bincount(labels, x) / np.bincount(labels)
+        np.testing.assert_allclose(means[labels], target, atol=1e-12, rtol=0)
+        # symmetric W: ‖x(k) − x̄‖ ≤ ρᵏ ‖x(0) − x̄‖ on each component
+        assert np.linalg.norm(x - target) <= rho**k * np.linalg.norm(x0 - target) + 1e-12
+
+
+@settings(max_examples=15, deadline=None)
+@given(graph=graphs)
+def test_fdla_is_at_least_as_fast_as_every_other_design(graph):
+    adjacency = random_connected_graph(*graph)
+    lam = laplacian_spectrum(adjacency)
+    rho_fdla = dense_rho(weight_matrix(adjacency, "fdla"))
+    for scheme in ("max_degree", "best_constant", "metropolis"):
+        assert rho_fdla <= dense_rho(weight_matrix(adjacency, scheme)) + 1e-6
+    for alpha in np.linspace(0.05, 1.95, 12) / lam[-1]:  # constant α over its admissible range
+        assert rho_fdla <= dense_rho(weight_matrix(adjacency, "constant", alpha)) + 1e-6
+
+
+@settings(max_examples=25, deadline=None)
+@given(graph=graphs)
+def test_constant_and_best_constant_rho_match_the_laplacian_formulas(graph):
+    """ρ(α) = max(|1 − αλ_{n−1}|, |1 − αλ1|); α* = 2/(λ1 + λ_{n−1}) gives
+    (λ1 − λ_{n−1})/(λ1 + λ_{n−1}) (Xiao–Boyd; BACKGROUND §4.1)."""
+    adjacency = random_connected_graph(*graph)
+    lam = laplacian_spectrum(adjacency)
+    lam1, lam_n1 = lam[-1], lam[1]
+    alpha = 0.37
+    expected = max(abs(1 - alpha * lam_n1), abs(1 - alpha * lam1))
+    assert dense_rho(weight_matrix(adjacency, "constant", alpha)) == pytest.approx(expected)
+    best = dense_rho(weight_matrix(adjacency, "best_constant"))
+    assert best == pytest.approx((lam1 - lam_n1) / (lam1 + lam_n1), abs=1e-9)
+
+
+def test_metropolis_converges_on_switching_graphs_that_are_only_jointly_connected():
+    """Each round's graph is a random part of a connected graph and is itself disconnected;
+    over every 4 rounds the union is connected (Xiao, Boyd, Lall 2005)."""
+    rng = np.random.default_rng(7)
+    n = 14
+    union = random_connected_graph(3, n, 0.15).tocoo()
+    edges = [(i, j) for i, j in zip(union.row, union.col, strict=True) if i < j]
+    x = rng.uniform(1, 3, n)
+    average = x.mean()
+    for k in range(400):
+        part = k % 4
+        chosen = [e for idx, e in enumerate(edges) if idx % 4 == part and rng.random() < 0.8]
+        if k % 4 == 3:  # the leftovers of this block, so the union over the block is connected
+            chosen = [e for idx, e in enumerate(edges) if idx % 4 == part]
+        adjacency = edge_list_graph(n, chosen)
+        assert connected_components(adjacency)[0] > 1
+        x = weight_matrix(adjacency, "metropolis") @ x
+        assert x.mean() == pytest.approx(average, abs=1e-12)
+    assert np.abs(x - average).max() < 1e-6
+
+
+def test_max_degree_alpha_one_over_dmax_oscillates_on_two_vehicles():
+    """BACKGROUND §0.8: α = 1/d_max gives ρ = 1 on 2 cars; the 1/(d_max + 1) design does not."""
+    two = complete_graph(2)
+    assert convergence_rate(weight_matrix(two, "constant", alpha=1.0)) == pytest.approx(1.0)
+    assert convergence_rate(weight_matrix(two, "max_degree")) == pytest.approx(0.0, abs=1e-12)
+    assert convergence_rate(weight_matrix(two, "metropolis")) == pytest.approx(0.0)
+
+
+def test_six_car_path_table_values():
+    """BACKGROUND §4.1 comparison table, 6-car platoon (path)."""
+    path = path_graph(6)
+    # the table's max-degree column is α = 1/d_max; the max_degree design uses 1/(d_max + 1)
+    assert convergence_rate(weight_matrix(path, "constant", 0.5)) == pytest.approx(0.866, abs=1e-3)
+    slower = 1 - (2 - 2 * np.cos(np.pi / 6)) / 3  # 1 − λ_{n−1}/3
+    assert convergence_rate(weight_matrix(path, "max_degree")) == pytest.approx(slower)
+    assert convergence_rate(weight_matrix(path, "best_constant")) == pytest.approx(0.866, abs=1e-3)
+    assert convergence_rate(weight_matrix(path, "metropolis")) == pytest.approx(0.911, abs=1e-3)
+    assert convergence_rate(weight_matrix(path, "fdla")) == pytest.approx(0.866, abs=1e-3)
+
+
+def test_alpha_designed_for_a_path_diverges_when_the_cars_bunch_up():
+    """BACKGROUND §4.1: α* = 0.5 of the 6-car path gives ρ = 2, 3, 4 on K6, K8, K10."""
+    for n, rho in ((6, 2.0), (8, 3.0), (10, 4.0)):
+        assert convergence_rate(weight_matrix(complete_graph(n), "constant", 0.5)) == pytest.approx(
+            rho
+        )
+
+
+def test_disconnected_graph_and_isolated_vehicles():
+    adjacency = edge_list_graph(5, [(0, 1), (2, 3)])  # vehicle 4 alone
+    for scheme in WEIGHT_DESIGNS:
+        w = weight_matrix(adjacency, scheme, 0.4)
+        assert w[4, 4] == pytest.approx(1.0)
+        assert convergence(w).converges
+    empty = weight_matrix(sp.csr_matrix((0, 0)), "metropolis")
+    assert empty.shape == (0, 0)
+
+
+def test_weight_matrix_refuses_bad_adjacency_and_unknown_designs():
+    with pytest.raises(ValueError, match="symmetric"):
+        weight_matrix(sp.csr_matrix(np.array([[0, 1], [0, 0]])), "metropolis")
+    with pytest.raises(ValueError, match="self-loops"):
+        weight_matrix(sp.csr_matrix(np.eye(2)), "metropolis")
+    with pytest.raises(ValueError, match="alpha"):
+        weight_matrix(path_graph(3), "constant")
+    with pytest.raises(ValueError, match="unknown"):
+        weight_matrix(path_graph(3), "push_sum")
+
+
+def test_weights_follow_the_edge_pattern_even_when_zero():
+    """W's pattern is the graph plus the diagonal: off-diagonal entries align with the
+    adjacency's entries (the cooperation relies on it)."""
+    adjacency = ring_lattice(7, 4)
+    for scheme in WEIGHT_DESIGNS:
+        w = weight_matrix(adjacency, scheme, 0.1)
+        rows = np.repeat(np.arange(7), np.diff(w.indptr))
+        off = w.indices != rows
+        np.testing.assert_array_equal(w.indices[off], adjacency.indices)
+        assert np.all(w.indices[~off] == np.arange(7))
+
+
+def test_check_fixed_topology_returns_rho_of_a_convergent_configuration():
+    ring = ring_lattice(5, 2)
+    rho = check_fixed_topology(ring, ConsensusConfig(weights="constant", alpha=0.3))
+    assert rho == pytest.approx(convergence_rate(weight_matrix(ring, "constant", 0.3)))
+    assert check_fixed_topology(ring, ConsensusConfig(weights="metropolis")) < 1
+
+
+@pytest.mark.parametrize("alpha", [0.6, 1.0])
+def test_non_convergent_constant_alpha_is_refused_naming_the_key_and_rho(alpha):
+    """Ring of 5 (degree 2): λ1(L) = 2 − 2cos(4π/5) ≈ 3.618, so α ≥ 2/λ1 ≈ 0.553 diverges."""
+    ring = ring_lattice(5, 2)
+    rho = convergence_rate(weight_matrix(ring, "constant", alpha))
+    assert rho >= 1
+    with pytest.raises(BadInput, match=r"^consensus\.alpha: .*eq\. 7") as info:
+        check_fixed_topology(ring, ConsensusConfig(weights="constant", alpha=alpha))
+    message = str(info.value)
+    assert f"{rho:.4g}" in message and "0.5528" in message
+    assert "\n" not in message
+
+
+def test_constant_alpha_on_two_vehicles_is_refused():
+    with pytest.raises(BadInput, match=r"consensus\.alpha: .*ρ\(W − 11ᵀ/n\) = 1 "):
+        check_fixed_topology(complete_graph(2), ConsensusConfig(weights="constant", alpha=1.0))

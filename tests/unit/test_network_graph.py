@@ -1,0 +1,160 @@
+"""Communication graphs (SPEC §6): range graph against brute force, fixed topologies,
+components."""
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from coopest.config import NetworkConfig
+from coopest.errors import BadInput
+from coopest.network import range_graph
+from coopest.network.graph import (
+    complete_graph,
+    connected_components,
+    directed_links,
+    edge_list_graph,
+    fixed_topology,
+    path_graph,
+    range_links,
+    ring_lattice,
+)
+
+
+def brute_force_pairs(positions, radius):
+    return {
+        (i, j)
+        for i, j in itertools.combinations(range(len(positions)), 2)
+        if (positions[i, 0] - positions[j, 0]) ** 2 + (positions[i, 1] - positions[j, 1]) ** 2
+        <= radius**2
+    }
+
+
+def edge_set(adjacency):
+    coo = adjacency.tocoo()
+    return {(int(i), int(j)) for i, j in zip(coo.row, coo.col, strict=True) if i < j}
+
+
+def assert_adjacency(adjacency, n):
+    """Symmetric 0/1, no self-loops, canonical CSR over n vertices."""
+    assert adjacency.format == "csr"
+    assert adjacency.shape == (n, n)
+    assert adjacency.has_canonical_format
+    assert set(np.unique(adjacency.data)) <= {1.0}
+    assert not adjacency.diagonal().any()
+    assert (adjacency != adjacency.T).nnz == 0
+
+
+coordinates = st.floats(-2000, 2000, allow_nan=False, allow_infinity=False, width=32)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    positions=st.integers(0, 40).flatmap(lambda n: arrays(float, (n, 2), elements=coordinates)),
+    radius=st.floats(0, 1500, allow_nan=False),
+)
+def test_range_graph_equals_brute_force_pairs(positions, radius):
+    adjacency = range_graph(positions, radius)
+    assert_adjacency(adjacency, len(positions))
+    assert edge_set(adjacency) == brute_force_pairs(positions, radius)
+
+
+def test_range_graph_on_a_dense_random_fleet():
+    rng = np.random.default_rng(3)
+    positions = rng.uniform(0, 3000, (400, 2))
+    adjacency = range_graph(positions, 300.0)
+    assert_adjacency(adjacency, 400)
+    assert edge_set(adjacency) == brute_force_pairs(positions, 300.0)
+
+
+def test_range_graph_links_coincident_points_but_not_a_point_with_itself():
+    adjacency = range_graph(np.zeros((3, 2)), 0.0)
+    assert edge_set(adjacency) == {(0, 1), (0, 2), (1, 2)}
+
+
+def test_directed_links_are_both_directions_with_their_distances():
+    rng = np.random.default_rng(4)
+    positions = rng.uniform(0, 500, (30, 2))
+    links = range_links(positions, 200.0)
+    pairs = brute_force_pairs(positions, 200.0)
+    expected = sorted({(j, i) for i, j in pairs} | pairs)  # (dst, src) order
+    assert list(zip(links.dst.tolist(), links.src.tolist(), strict=True)) == expected
+    np.testing.assert_allclose(
+        links.distance, np.linalg.norm(positions[links.dst] - positions[links.src], axis=1)
+    )
+
+
+@pytest.mark.parametrize(("n", "degree"), [(5, 2), (8, 4), (9, 6), (3, 2)])
+def test_ring_lattice_links_the_nearest_vertices_on_each_side(n, degree):
+    adjacency = ring_lattice(n, degree)
+    assert_adjacency(adjacency, n)
+    hops = {min((i - j) % n, (j - i) % n) for i, j in edge_set(adjacency)}
+    assert hops == set(range(1, degree // 2 + 1))
+    assert np.all(np.diff(adjacency.indptr) == degree)
+
+
+def test_ring_lattice_over_too_few_vertices_is_complete():
+    assert edge_set(ring_lattice(4, 6)) == edge_set(complete_graph(4))
+
+
+def test_path_complete_and_edge_list():
+    assert edge_set(path_graph(4)) == {(0, 1), (1, 2), (2, 3)}
+    assert edge_set(complete_graph(4)) == set(itertools.combinations(range(4), 2))
+    adjacency = edge_list_graph(5, [(3, 1), (1, 3), (0, 4)])
+    assert_adjacency(adjacency, 5)
+    assert edge_set(adjacency) == {(1, 3), (0, 4)}
+    for graph in (path_graph(0), complete_graph(1), ring_lattice(1, 2)):
+        assert graph.nnz == 0
+
+
+def test_edge_list_refuses_bad_endpoints():
+    with pytest.raises(ValueError):
+        edge_list_graph(3, [(0, 3)])
+    with pytest.raises(ValueError):
+        edge_list_graph(3, [(1, 1)])
+
+
+def test_fixed_topology_follows_the_config():
+    ring = NetworkConfig(topology="ring", degree=2)
+    assert edge_set(fixed_topology(ring, 5)) == edge_set(ring_lattice(5, 2))
+    edges = NetworkConfig(topology="edges", edges=((0, 1), (1, 4), (2, 3)))
+    # while vehicle 4 has not departed, its edge is left out
+    assert edge_set(fixed_topology(edges, 4)) == {(0, 1), (2, 3)}
+    assert edge_set(fixed_topology(edges, 5, strict=True)) == {(0, 1), (1, 4), (2, 3)}
+
+
+def test_fixed_topology_strict_refuses_what_the_fleet_cannot_have():
+    with pytest.raises(BadInput, match=r"network\.edges\[1\]"):
+        fixed_topology(NetworkConfig(topology="edges", edges=((0, 1), (1, 5))), 5, strict=True)
+    with pytest.raises(BadInput, match=r"network\.edges\[0\]"):
+        fixed_topology(NetworkConfig(topology="edges", edges=((2, 2),)), 5)
+    with pytest.raises(BadInput, match=r"network\.degree"):
+        fixed_topology(NetworkConfig(topology="ring", degree=4), 4, strict=True)
+
+
+def test_connected_components_against_union_find():
+    rng = np.random.default_rng(5)
+    positions = rng.uniform(0, 2000, (60, 2))
+    adjacency = range_graph(positions, 150.0)
+    parent = list(range(60))
+
+    def root(i):
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for i, j in edge_set(adjacency):
+        parent[root(i)] = root(j)
+    roots = [root(i) for i in range(60)]
+    count, labels = connected_components(adjacency)
+    assert count == len(set(roots))
+    for i, j in itertools.combinations(range(60), 2):
+        assert (labels[i] == labels[j]) == (roots[i] == roots[j])
+
+
+def test_directed_links_need_one_position_per_vertex():
+    with pytest.raises(ValueError):
+        directed_links(path_graph(3), np.zeros((2, 2)))
