@@ -50,6 +50,11 @@ def _parser() -> argparse.ArgumentParser:
     val.add_argument("experiment", type=Path)
     experiment_options(val)
 
+    bench = sub.add_parser("bench", help="measure the loop against the bare SUMO step (JSON)")
+    bench.add_argument("--vehicles", type=int, nargs="+", default=[100, 1000], metavar="N")
+    bench.add_argument("--steps", type=int, default=200, help="timed steps per fleet size")
+    bench.add_argument("--out", type=Path, help="also write the records to this JSON file")
+
     keys = sub.add_parser("keys", help="print the reference of every experiment key (Markdown)")
     keys.add_argument("--out", type=Path, help="write it to this file instead")
     return p
@@ -94,7 +99,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"run": _cmd_run, "validate": _cmd_validate, "keys": _cmd_keys}
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from coopest.bench import run_bench
+
+    if min(args.vehicles) < 1 or args.steps < 1:
+        raise BadInput("--vehicles and --steps: must be positive")
+    run_bench(args.vehicles, args.steps, out=args.out)
+    return 0
+
+
+COMMANDS = {"run": _cmd_run, "validate": _cmd_validate, "keys": _cmd_keys, "bench": _cmd_bench}
 
 
 def main(argv: list[str] | None = None) -> int:

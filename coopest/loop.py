@@ -4,13 +4,15 @@ observe (SUMO step) → physics + estimation (1 kHz substeps) → network + cons
 rounds) → apply (friction caps) → record.
 
 The loop knows roles, never SUMO details: `traffic` is any object with the adapter's
-`step() / apply_friction_caps() / apply_friction_events()` interface.
+`step()` (friction events included) and `apply_friction_caps()` interface.
 """
 
 from __future__ import annotations
 
 import hashlib
 import math
+import time
+from collections import defaultdict
 from collections.abc import Sequence
 
 import numpy as np
@@ -69,6 +71,7 @@ class CoSimulation:
         self._sq = {"local": 0.0, "coop": 0.0}
         self._exposure = 0.0
         self.meta: dict = {}
+        self.timings: dict[str, float] = defaultdict(float)  # [s] per part of the step (bench)
         fmt = exp.record.format
         if folder is not None:
             self.vehicles_table = folder.table("vehicles", VEHICLES_SCHEMA, fmt)
@@ -111,10 +114,13 @@ class CoSimulation:
 
     def step(self) -> None:
         k = self.step_index
-        t0 = k * self.dt
-        self.traffic.apply_friction_events(t0 + self.dt)
+        clock = time.perf_counter
+        tick = clock()
         obs = self.traffic.step()
         t = obs.t
+        t0 = t - self.dt  # the step integrated below is [t0, t]
+        tock = clock()
+        self.timings["sumo"] += tock - tick
         obs_row = {v: i for i, v in enumerate(obs.ids)}
         self._sync_fleet(obs, obs_row)
         self.collisions += len(obs.collisions)
@@ -128,15 +134,21 @@ class CoSimulation:
                 fleet.columns, v_start, obs.accel[idx], theta_true, t0, self.dt, self.sensor_rng
             )
             self._accumulate_errors(theta_true)
+        tick = clock()
+        self.timings["physics"] += tick - tock
 
         round_now = (k + 1) % self.round_every == 0
         record_now = (k + 1) % self.record_every == 0
         degree = np.zeros(len(fleet), dtype=np.int32)
         if round_now and len(fleet):
             degree = self._beacon_round(t, obs, idx, record_now)
+        tock = clock()
         self.traffic.apply_friction_caps(obs.ids, obs.mu_true)
+        tick = clock()
+        self.timings["sumo"] += tick - tock
         if record_now and self.vehicles_table is not None:
             self._record_vehicles(t, obs, idx, theta_true, degree)
+        self.timings["record"] += clock() - tick
         self.step_index += 1
 
     def _accumulate_errors(self, theta_true: np.ndarray) -> None:
@@ -156,9 +168,13 @@ class CoSimulation:
         fleet = self.fleet
         positions = np.column_stack([obs.x[idx], obs.y[idx]])
         segments = segment_ids(obs, idx, self.exp.consensus.segment_length_m)
+        tick = time.perf_counter()
         payload = self.coop.beacon(t, fleet.columns)  # first: closes a `paper` window
         links = self.radio.exchange(t, fleet.uid, positions, self.radio_rng, payload=payload)
+        tock = time.perf_counter()
         result = self.coop.round(t, fleet.columns, links, segments)
+        self.timings["graph"] += tock - tick
+        self.timings["consensus"] += time.perf_counter() - tock
         if self.network_table is not None:
             self.network_table.append({"t": sim_time(t), **result.stats})
         if record_now and self.edges_table is not None:

@@ -26,7 +26,7 @@ import numpy as np
 from coopest.config import Experiment
 from coopest.errors import BadInput
 from coopest.estimation import lspi, rls
-from coopest.physics import lugre, numeric, sensors, wheel
+from coopest.physics import lugre, noise, numeric, sensors, wheel
 
 SUBSTEP_S = 1e-3  # h [s]
 _REFERENCE_WHEEL, _INTEGRATED_ACCEL = (
@@ -46,71 +46,68 @@ def _formula_fingerprint() -> str:
     return digest.hexdigest()
 
 
-@numba.njit(cache=True)
-def _fill_standard_normal(rng, out):
-    """Fill `out` with standard normal draws of `rng`, in memory order (numba shares numpy's
-    bit generator and algorithm, so this is rng.standard_normal(out.shape))."""
-    flat = out.reshape(-1)
-    for j in range(flat.size):
-        flat[j] = rng.standard_normal()
-
-
 def _make_kernel(fingerprint: str):
-    @numba.njit(cache=True, error_model="numpy")
+    @numba.njit(cache=True, error_model="numpy", fastmath={"contract", "arcp"})
     def advance_kernel(
         omega, z, zhat, v_hat, f_filt, phi_filt, theta_local, p_local, theta_coop, p_coop,
-        speed_bias, speed_stuck, excited, vr_out, mu_out, mu_meas_out, v_meas_out,
+        speed_bias, speed_stuck, excited, vr, mu, mu_meas, v_meas,
         v0, accel, theta_true, pe, gnss_row, accel_noise, encoder_noise, speed_noise,
         gnss_noise, h, tyre, whl, sen, lsp, gains,
     ):  # fmt: skip
         assert fingerprint  # in the closure, hence in numba's cache key
         n = omega.size
         r = whl.radius
-        v = v0.copy()
-        vr = r * omega - v
-        c = np.empty(n)
-        dc = np.empty(n)
+        rate = np.empty(n)
+        slope = np.empty(n)
+        vr_meas = np.empty(n)
+        r_omega_meas = np.empty(n)
         for i in range(n):
-            c[i], dc[i] = lugre.relaxation(vr[i], vr[i] + v[i], theta_true[i], tyre)
+            vr[i] = r * omega[i] - v0[i]
+            rate[i], slope[i] = lugre.relaxation(vr[i], r * omega[i], theta_true[i], tyre)
             excited[i] = False
-        # substep-outer, vehicle-inner: the inner loop is call- and branch-free (the noise is
-        # drawn beforehand), so LLVM vectorises it
+        # Substep-outer, vehicle-inner, one loop per stage: each inner loop is free of calls
+        # and branches (the noise is drawn beforehand) and touches few enough arrays for LLVM
+        # to prove they do not overlap, so it is vectorised.
         for k in range(pe.size):
+            # plant: SUMO's chassis speed, wheel + tyre
+            for i in range(n):
+                v = wheel.chassis_speed(v0[i], accel[i], k * h)
+                v_next = wheel.chassis_speed(v0[i], accel[i], (k + 1) * h)
+                a_step = numeric.where(v_next > 0.0, accel[i], (v_next - v) / h)
+                zi, vri = wheel.wheel_step(
+                    z[i], vr[i], rate[i], slope[i], v_next, a_step, pe[k], h, tyre, whl
+                )
+                ci, dci = lugre.relaxation(vri, vri + v_next, theta_true[i], tyre)
+                z[i], vr[i], rate[i], slope[i] = zi, vri, ci, dci
+                mu[i] = tyre.sigma0 * zi + tyre.sigma1 * (vri - ci * zi) + tyre.sigma2 * vri
+            # sensors: every speed source, then the configured one
             row_a = k if accel_noise.shape[0] > 1 else 0
             row_e = k if encoder_noise.shape[0] > 1 else 0
             row_v = k if speed_noise.shape[0] > 1 else 0
             fix = gnss_row[k] >= 0
             row_g = max(gnss_row[k], 0)
             for i in range(n):
-                # plant: SUMO's chassis speed, wheel + tyre
                 v_next = wheel.chassis_speed(v0[i], accel[i], (k + 1) * h)
-                a_step = numeric.where(v_next > 0.0, accel[i], (v_next - v[i]) / h)
-                zi, vri = wheel.wheel_step(
-                    z[i], vr[i], c[i], dc[i], v_next, a_step, pe[k], h, tyre, whl
-                )
-                ci, dci = lugre.relaxation(vri, vri + v_next, theta_true[i], tyre)
-                mu = tyre.sigma0 * zi + tyre.sigma1 * (vri - ci * zi) + tyre.sigma2 * vri
-                z[i], vr[i], v[i], c[i], dc[i] = zi, vri, v_next, ci, dci
-                # sensors
-                a_meas = sensors.accelerometer(mu, accel_noise[row_a, i], sen)
-                mu_m = a_meas / wheel.GRAVITY
-                omega_m = sensors.encoder((vri + v_next) / r, encoder_noise[row_e, i], sen)
-                # every speed source, then the configured one: no branch in the loop
+                a_meas = sensors.accelerometer(mu[i], accel_noise[row_a, i], sen)
+                omega_m = sensors.encoder((vr[i] + v_next) / r, encoder_noise[row_e, i], sen)
                 v_ref = sensors.reference_wheel_speed(v_next, speed_noise[row_v, i], sen)
                 v_int = sensors.integrated_speed(v_hat[i], a_meas, h)
                 v_fix = sensors.gnss_correction(v_int, v_next, gnss_noise[row_g, i], sen)
-                v_int = numeric.where(fix, v_fix, v_int)
-                v_hat[i] = v_int
+                v_hat[i] = v_int = numeric.where(fix, v_fix, v_int)
                 v_m = numeric.where(
                     sen.speed_source == _REFERENCE_WHEEL,
                     v_ref,
                     numeric.where(sen.speed_source == _INTEGRATED_ACCEL, v_int, v_next),
                 )
                 v_m = sensors.faulty_speed(v_m, speed_bias[i], speed_stuck[i])
-                vr_m = r * omega_m - v_m
-                # estimator: z filter, regression, optional 1/(s+λ), both RLS banks
-                zh = lspi.zfilter_step(zhat[i], mu_m, vr_m, tyre, lsp)
-                f, phi = lspi.regression(zh, mu_m, vr_m, r * omega_m, tyre, lsp)
+                mu_meas[i] = a_meas / wheel.GRAVITY
+                v_meas[i] = v_m
+                r_omega_meas[i] = r * omega_m
+                vr_meas[i] = r * omega_m - v_m
+            # estimator: z filter, regression, optional 1/(s+λ), both RLS banks
+            for i in range(n):
+                zh = lspi.zfilter_step(zhat[i], mu_meas[i], vr_meas[i], tyre, lsp)
+                f, phi = lspi.regression(zh, mu_meas[i], vr_meas[i], r_omega_meas[i], tyre, lsp)
                 ff = lspi.lowpass(f_filt[i], f, lsp)
                 pf = lspi.lowpass(phi_filt[i], phi, lsp)
                 zhat[i], f_filt[i], phi_filt[i] = zh, ff, pf
@@ -119,10 +116,8 @@ def _make_kernel(fingerprint: str):
                 )
                 theta_coop[i], p_coop[i], _ = rls.rls_step(theta_coop[i], p_coop[i], ff, pf, gains)
                 excited[i] |= updated
-                mu_out[i], mu_meas_out[i], v_meas_out[i] = mu, mu_m, v_m
         for i in range(n):
-            omega[i] = (vr[i] + v[i]) / r
-            vr_out[i] = vr[i]
+            omega[i] = (vr[i] + wheel.chassis_speed(v0[i], accel[i], pe.size * h)) / r
 
     return advance_kernel
 
@@ -259,9 +254,7 @@ def _normal_rows(rng: np.random.Generator, sigma: float, rows: int, n: int) -> n
     one row of zeros, without drawing, when the noise is off."""
     if sigma <= 0.0:
         return np.zeros((1, n))
-    out = np.empty((rows, n))
-    _fill_standard_normal(rng, out)
-    return out
+    return noise.standard_normal(rng, (rows, n))
 
 
 def _as_float(values, n: int) -> np.ndarray:

@@ -94,10 +94,6 @@ class RoadTruth:
         get = self.lane_row.get
         return np.fromiter((get(lane, NO_LANE) for lane in lane_ids), np.int64, len(lane_ids))
 
-    def lane_mu(self, rows: np.ndarray) -> np.ndarray:
-        """The friction each lane has as a whole (what SUMO's `lane.getFriction` reports)."""
-        return np.array([self._pieces[k][1][0] for k in rows]) if len(rows) else np.empty(0)
-
     # ---------------------------------------------------------------------------- lookup
 
     def mu(self, lane: np.ndarray, pos: np.ndarray) -> np.ndarray:

@@ -3,12 +3,14 @@
 - Initial vehicles (`fleet.vehicles`, or `fleet.density_veh_per_km` per lane) stand along every
   lane that admits the whole vType mix at t = 0: each lane gets a share of the vehicles in
   proportion to its length, evenly spaced with a seeded jitter of ±`DEPART_JITTER` of the
-  spacing, and all depart at one speed that is safe for the closest pair (see `_depart_speed`).
+  spacing, and all depart at one speed that is safe for the closest pair (see `_depart_speed`),
+  slower where they must be able to stop before their lane ends (`_stoppable_speed`).
 - Inflow (`fleet.flow_veh_per_h`, all entries together) is a Poisson process over the run,
   split over the entry edges in proportion to their lane counts.
 - Routes: on a network that is a cycle (the ring) a vehicle loops the cycle from where it
-  stands, repeated often enough to outlast the run; elsewhere it is a trip from its edge to an
-  exit edge reachable from it (drawn at random), routed by SUMO at insertion.
+  stands, repeated often enough to outlast the run; elsewhere it is a trip to an exit edge
+  drawn at random among those reachable (for an initial vehicle: reachable from its lane
+  without changing lanes first), routed by SUMO at insertion.
 - The vType of each vehicle is drawn from the mix by share. Connected-vehicle penetration is
   not part of the demand: the loop decides which vehicles are connected.
 
@@ -21,6 +23,7 @@ import gzip
 import math
 import xml.etree.ElementTree as ET
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -35,6 +38,13 @@ from coopest.physics.wheel import GRAVITY
 DEPART_JITTER = 0.1  # ± share of the spacing by which initial positions are shuffled
 SUMO_DEFAULT_FRICTION = 1.0  # a lane without a friction attribute
 _STOP_MARGIN_M = 10.0  # initial vehicles plan to stop this far before the lane end
+# SUMO's insertion checks for the initial vehicles: all but the follower gap. The layout
+# itself keeps each follower safe at the common departure speed, and where lanes merge at a
+# junction SUMO's follower check can refuse a vehicle for as long as traffic keeps coming.
+INITIAL_INSERTION_CHECKS = (
+    "collision leaderGap junction stop arrivalSpeed oncomingTrain speedLimit pedestrian bidi "
+    "laneChange"
+)
 _TURN = ("t", "T")  # sumolib link directions of turnarounds
 
 
@@ -101,22 +111,31 @@ class RoadGraph:
         return _search(source, self.successors)
 
     def main_route(self) -> list[str]:
-        """The cycle of a ring road, else the longest of the shortest entry → exit paths."""
+        """The cycle of a ring road, else the shortest path between the entry and the exit
+        that lie farthest apart (a through route, not a detour)."""
         first = next(iter(self.successors), None)
         cycle = self.cycle_from(first) if first is not None else None
         if cycle is not None:
             return cycle
-        best: tuple[float, list[str]] = (-1.0, [])
-        for a in self.entries:
-            for b in self.exits:
-                path, cost = self.net.getShortestPath(
-                    self.net.getEdge(a), self.net.getEdge(b), vClass=self.vclass
+        net = self.net
+        pairs = sorted(
+            ((a, b) for a in self.entries for b in self.exits),
+            key=lambda ab: (
+                -_distance(
+                    net.getEdge(ab[0]).getFromNode().getCoord(),
+                    net.getEdge(ab[1]).getToNode().getCoord(),
                 )
-                if path is not None and cost > best[0]:
-                    best = (cost, [e.getID() for e in path])
-        if not best[1]:
-            raise BadInput("ego.route: the network has no entry-to-exit path; give ego.route")
-        return best[1]
+            ),
+        )
+        for a, b in pairs:
+            path, _ = net.getShortestPath(net.getEdge(a), net.getEdge(b), vClass=self.vclass)
+            if path is not None:
+                return [e.getID() for e in path]
+        raise BadInput("ego.route: the network has no entry-to-exit path; give ego.route")
+
+
+def _distance(p: Sequence[float], q: Sequence[float]) -> float:
+    return math.hypot(p[0] - q[0], p[1] - q[1])
 
 
 @dataclass(frozen=True)
@@ -178,7 +197,7 @@ def write_demand(
     duration_s: float,
     rng: np.random.Generator,
     out: Path,
-    brake_margin: float = 0.9,
+    brake_margin: float,
 ) -> Demand:
     """Generate the experiment's demand on `net_file` and write it to `out` (.rou.xml).
     `brake_margin` is road.brake_margin: initial vehicles depart slowly enough to stop (or slow
@@ -314,6 +333,7 @@ def _initial_vehicles(
                     departLane=lane.getIndex(),
                     departPos=f"{p:.2f}",
                     departSpeed=f"{math.floor(speed * 100) / 100:.2f}",
+                    insertionChecks=INITIAL_INSERTION_CHECKS,
                 )
             )
             k += 1

@@ -25,9 +25,7 @@ import subprocess
 import xml.etree.ElementTree as ET
 import xml.parsers.expat
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple
 
 import libsumo
 import numpy as np
@@ -37,12 +35,14 @@ from traci.exceptions import FatalTraCIError, TraCIException
 
 from coopest.config import Experiment, ScenarioConfig, friction_of
 from coopest.errors import BadInput
+from coopest.observation import Collision, Observation
 from coopest.physics.wheel import GRAVITY
 from coopest.road import RoadTruth
 from coopest.sim import nets
 from coopest.sim.demand import RoadGraph, write_demand
 
 _DEMAND_STREAM = 0x5D3A  # seeds the demand generator apart from the loop's streams
+_FASTEST_MPS = 50.0  # no vehicle laps a ring faster (180 km/h)
 _TRACI_VARS = (
     tc.VAR_POSITION,
     tc.VAR_SPEED,
@@ -67,52 +67,6 @@ _get_position, _get_speed, _get_acceleration, _get_lane_id, _get_lane_position =
     _raw_getter, ("Position", "Speed", "Acceleration", "LaneID", "LanePosition")
 )
 _SUMO_ERRORS = (libsumo.TraCIException, libsumo.FatalTraCIError, TraCIException, FatalTraCIError)
-
-
-class Collision(NamedTuple):
-    """One collision reported by SUMO in the last step."""
-
-    collider: str
-    victim: str
-    collider_type: str
-    victim_type: str
-    collider_speed: float  # [m/s]
-    victim_speed: float  # [m/s]
-    kind: str  # SUMO's collision type: collision, frontal, side, ...
-    lane: str
-    pos: float  # [m] along `lane`
-
-
-@dataclass(frozen=True)
-class Observation:
-    """Every vehicle in the network after one SUMO step, as arrays in `ids` order."""
-
-    t: float  # [s] since the start of the run
-    ids: tuple[str, ...]
-    x: np.ndarray  # [m]
-    y: np.ndarray  # [m]
-    speed: np.ndarray  # [m/s]
-    accel: np.ndarray  # [m/s²] SUMO's acceleration over the last step
-    lane_id: tuple[str, ...]
-    lane: np.ndarray  # row in SumoSimulation.road (NO_LANE = -1 when on no known lane)
-    lane_index: np.ndarray  # lane number on its edge, 0 = rightmost
-    edge: np.ndarray  # index into `edge_ids`
-    lane_pos: np.ndarray  # [m] along the lane
-    road_edge: np.ndarray  # edge index for road segments: a junction lane counts as the next edge
-    road_pos: np.ndarray  # [m] along road_edge (0 on junction lanes)
-    vtype: tuple[str, ...]
-    mu_true: np.ndarray  # true peak friction under each vehicle [-] (NaN when on no lane)
-    departed: tuple[str, ...]  # entered the network in this step
-    arrived: tuple[str, ...]  # left it in this step
-    teleport_start: tuple[str, ...]
-    teleport_end: tuple[str, ...]
-    collisions: tuple[Collision, ...]  # collisions that began in this step
-    edge_ids: tuple[str, ...]  # edge names (shared by every observation)
-
-    @property
-    def edge_id(self) -> np.ndarray:
-        """SUMO edge id of each vehicle."""
-        return np.asarray(self.edge_ids, dtype=object)[self.edge]
 
 
 class SumoSimulation:
@@ -297,6 +251,10 @@ class SumoSimulation:
             edge_ids=road.edge_ids,
         )
 
+    def bare_step(self) -> None:
+        """One simulationStep and nothing else: the reference cost of `coopest bench`."""
+        self._sumo.simulationStep()
+
     def _new_collisions(self, reported) -> tuple[Collision, ...]:
         """The collisions that began in this step (SUMO reports one every step it lasts)."""
         pairs = {(c.collider, c.victim) for c in reported}
@@ -401,13 +359,14 @@ class SumoSimulation:
 
     def main_route(self) -> tuple[str, ...]:
         """The network's main route (ego.route empty): a ring's cycle, repeated to outlast the
-        run, else the longest of the shortest entry → exit paths."""
+        run at any speed up to _FASTEST_MPS, else the through route between the entry and the
+        exit farthest apart."""
         graph = RoadGraph.read(self.net_file)
         route = graph.main_route()
         if graph.cycle_from(route[0]) is None:
             return tuple(route)
         lap = sum(graph.length(e) for e in route)
-        return tuple(route) * (math.ceil(self.exp.scenario.duration_s * 40.0 / lap) + 1)
+        return tuple(route) * (math.ceil(self.exp.scenario.duration_s * _FASTEST_MPS / lap) + 1)
 
     def insert_vehicle(
         self,

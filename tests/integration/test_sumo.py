@@ -62,6 +62,26 @@ def test_builtin_net_loads_and_runs(tmp_path, net):
     assert last.t == pytest.approx(10.0)
 
 
+@pytest.mark.parametrize("net", ["highway", "ring", "interchange"])
+def test_committed_network_is_what_its_sources_build(tmp_path, net):
+    committed = nets.builtin_net(net)
+    recipe = nets.RECIPES[net]
+    if net == "ring":
+        nets.write_ring_sources(tmp_path, nets.RING_DEFAULT_LENGTH_M)
+        for source in recipe.sources:
+            assert (tmp_path / source).read_text() == (committed.parent / source).read_text()
+    else:
+        for source in recipe.sources:
+            (tmp_path / source).write_bytes((committed.parent / source).read_bytes())
+    built = recipe.build(tmp_path)
+
+    def body(path: Path) -> str:  # netconvert dates the header comment
+        text = path.read_text()
+        return text[text.index("-->") :]
+
+    assert body(built) == body(committed)
+
+
 def test_interchange_has_curves_junctions_and_traffic_lights(tmp_path):
     with simulation(tmp_path, 'scenario.net="interchange"') as sim:
         observations = advance(sim, 150)
@@ -323,6 +343,32 @@ def test_gui_runs_the_same_command_in_sumo_gui(tmp_path):
     assert flags["--collision.action"] == "remove"
     assert flags["--lateral-resolution"] == "0.8"
     assert flags["--seed"] == "1" and flags["--step-length"] == "0.1"
+
+
+def test_an_ego_on_the_main_route_is_commanded_through_traci(tmp_path):
+    overrides = (
+        'scenario.net="ring"',
+        "scenario.lateral_resolution_m=0.8",
+        "scenario.duration_s=60",
+        "fleet.density_veh_per_km=0",
+    )
+    with simulation(tmp_path, *overrides) as sim:
+        route = sim.main_route()
+        sim.insert_vehicle("ego", route, depart_pos=10.0, depart_speed=20.0, lane=1)
+        obs = advance(sim, 1)[-1]
+        assert "ego" in obs.departed
+        sim.set_speed_mode("ego", 0)
+        sim.set_lane_change_mode("ego", 0)
+        sim.set_speed("ego", 15.0)
+        lateral0 = libsumo.vehicle.getLateralLanePosition("ego")
+        sim.change_sublane("ego", 0.5)
+        obs = advance(sim, 30)[-1]
+        row = obs.ids.index("ego")
+        lateral = libsumo.vehicle.getLateralLanePosition("ego")
+    assert route[:4] == ("r0", "r1", "r2", "r3")
+    assert len(route) * nets.RING_DEFAULT_LENGTH_M / 4 > 60 * 50.0  # outlasts the run
+    assert obs.speed[row] == pytest.approx(15.0)
+    assert lateral - lateral0 == pytest.approx(0.5, abs=0.05)
 
 
 # ------------------------------------------------------------------------------ bad input

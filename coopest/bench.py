@@ -1,0 +1,104 @@
+"""`coopest bench`: cost of the full co-simulation step against the bare SUMO step.
+
+The bench scenario is fixed by the contract so that figures compare across versions: a 3-lane
+ring with 30 m of ring per vehicle (1000 vehicles → a 10 km ring, ≈ 33 veh/km/lane, ≈ 60
+neighbours within 300 m), every vehicle connected, 300 m radio with the default radio model,
+default estimator and consensus rates, recording at 1 Hz. Each fleet size runs in its own
+process (one libsumo per process). After a warm-up, blocks of bare `simulationStep` calls
+alternate with blocks of full loop steps, so that the noise of a shared machine hits both alike;
+the medians over blocks are reported.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import resource
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from coopest import config
+from coopest.recording import RunFolder
+
+PARTS = ("sumo", "graph", "physics", "consensus", "mpc", "record")
+RING_M_PER_VEHICLE = 30.0
+RING_LANES = 3
+
+
+def bench_experiment(vehicles: int, steps: int, blocks: int, warmup: int) -> config.Experiment:
+    ring_m = vehicles * RING_M_PER_VEHICLE / RING_LANES
+    duration = (warmup + 2 * steps * blocks + 10) * 0.1
+    return config.load(
+        None,
+        [
+            "scenario.name=bench",
+            'scenario.net="ring"',
+            f"scenario.ring_length_m={ring_m}",
+            f"scenario.duration_s={duration}",
+            f"fleet.vehicles={vehicles}",
+            "fleet.penetration=1.0",
+            "record.interval_s=1.0",
+        ],
+    )
+
+
+def _measure(vehicles: int, steps: int, blocks: int, warmup: int) -> dict:
+    from coopest.loop import CoSimulation
+    from coopest.sim.sumo import SumoSimulation
+
+    exp = bench_experiment(vehicles, steps, blocks, warmup)
+    with tempfile.TemporaryDirectory(prefix="coopest-bench-") as work:
+        work = Path(work)
+        folder = RunFolder(work / "run")
+        sim = SumoSimulation(exp, work / "sumo")
+        try:
+            cosim = CoSimulation(exp, sim, folder)
+            for _ in range(warmup):
+                cosim.step()
+            bare, full = [], []
+            parts = {p: [] for p in PARTS}
+            for _ in range(blocks):
+                t0 = time.perf_counter()
+                for _ in range(steps):
+                    sim.bare_step()
+                t1 = time.perf_counter()
+                before = dict(cosim.timings)
+                for _ in range(steps):
+                    cosim.step()
+                t2 = time.perf_counter()
+                bare.append((t1 - t0) / steps * 1e3)
+                full.append((t2 - t1) / steps * 1e3)
+                for p in PARTS:
+                    parts[p].append((cosim.timings[p] - before.get(p, 0.0)) / steps * 1e3)
+            present = len(cosim.fleet)
+        finally:
+            sim.close()
+            folder.discard()
+    return {
+        "vehicles": vehicles,
+        "vehicles_present": present,
+        "steps": steps * blocks,
+        "sumo_ms_per_step": statistics.median(bare),
+        "total_ms_per_step": statistics.median(full),
+        "ratio": statistics.median(full) / statistics.median(bare),
+        "breakdown_ms_per_step": {p: statistics.median(v) for p, v in parts.items()},
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+    }
+
+
+def run_bench(
+    vehicles: list[int], steps: int, blocks: int = 5, warmup: int = 100, out: Path | None = None
+) -> list[dict]:
+    """One record per fleet size (contract JSON), each measured in a fresh process."""
+    ctx = mp.get_context("spawn")
+    records = []
+    for n in vehicles:
+        with ctx.Pool(1) as pool:
+            record = pool.apply(_measure, (n, max(1, steps // blocks), blocks, warmup))
+        print(json.dumps(record), flush=True)
+        records.append(record)
+    if out is not None:
+        out.write_text(json.dumps(records, indent=2) + "\n", encoding="utf-8")
+    return records
