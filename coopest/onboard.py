@@ -7,17 +7,16 @@ regressor: ``theta_local``/``P_local``, which only ever sees the vehicle's own d
 state is a dict of 1-D arrays (one row per vehicle) that the fleet table stores, concatenates
 and compacts.
 
-The 1 kHz substep loop is one numba kernel over flat arrays (vehicle-outer: each vehicle's
-state stays in registers for the whole SUMO step); it calls the same numpy-style formulas
-that :mod:`coopest.physics` and :mod:`coopest.estimation` document and test. The noise is
-drawn inside the kernel from the run's numpy Generator (numba shares its bit generator), so
-a seed gives bit-identical results.
+The 1 kHz substep loop is one numba kernel over the state arrays; it compiles the very
+numpy-style formulas that :mod:`coopest.physics` and :mod:`coopest.estimation` document and
+test (``@jitable``). Its loops run over the vehicles inside the substeps, one loop per
+stage (plant, sensors, estimator), each free of calls and branches, so LLVM vectorises them;
+the noise of the step is drawn beforehand from the run's Generator (physics.noise), in a
+fixed order, so a seed gives bit-identical results.
 """
 
 from __future__ import annotations
 
-import hashlib
-import inspect
 from collections.abc import Sequence
 
 import numba
@@ -34,20 +33,8 @@ _REFERENCE_WHEEL, _INTEGRATED_ACCEL = (
 )
 
 
-def _formula_fingerprint() -> str:
-    """Hash of the source of the modules the kernel compiles in.
-
-    numba keys a cached kernel on its own file only and would keep a stale kernel after an
-    edit of a formula module; the hash enters the cache key through the kernel's closure.
-    """
-    digest = hashlib.sha256()
-    for module in (lugre, wheel, sensors, lspi, rls):
-        digest.update(inspect.getsource(module).encode())
-    return digest.hexdigest()
-
-
-def _make_kernel(fingerprint: str):
-    @numba.njit(cache=True, error_model="numpy", fastmath={"contract", "arcp"})
+def _make_kernel(fingerprint: str, square_root_stribeck: bool):
+    @numba.njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz", "reassoc"})
     def advance_kernel(
         omega, z, zhat, v_hat, f_filt, phi_filt, theta_local, p_local, theta_coop, p_coop,
         speed_bias, speed_stuck, excited, vr, mu, mu_meas, v_meas,
@@ -55,6 +42,8 @@ def _make_kernel(fingerprint: str):
         gnss_noise, h, tyre, whl, sen, lsp, gains,
     ):  # fmt: skip
         assert fingerprint  # in the closure, hence in numba's cache key
+        if square_root_stribeck:  # a compile-time constant
+            tyre = lugre.with_square_root_stribeck(tyre)
         n = omega.size
         r = whl.radius
         rate = np.empty(n)
@@ -122,7 +111,8 @@ def _make_kernel(fingerprint: str):
     return advance_kernel
 
 
-_advance_kernel = _make_kernel(_formula_fingerprint())
+_FINGERPRINT = numeric.source_fingerprint(numeric, lugre, wheel, sensors, lspi, rls)
+_KERNELS = {square_root: _make_kernel(_FINGERPRINT, square_root) for square_root in (True, False)}
 
 
 class Onboard:
@@ -157,6 +147,7 @@ class Onboard:
         self.gains = rls.RlsGains.of(exp.estimator, h)
         reference = exp.sensors.speed_source == "reference_wheel"
         self._speed_bias = exp.sensors.speed_bias if reference else 0.0
+        self._buffers: dict[str, np.ndarray] = {}
 
     def new_state(
         self, n: int, v0: np.ndarray, theta_true: np.ndarray, theta0: float | np.ndarray
@@ -223,22 +214,19 @@ class Onboard:
         n = state["omega"].size
         if n == 0:
             return
-        t_end = t0 + self.h * np.arange(1, n_sub + 1)
-        pe = wheel.pe_torque(t_end, self.exp.wheel)
-        fixes = sensors.gnss_fixes(t0, n_sub, self.h, self.exp.sensors.gnss_rate_hz)
         sen = self.sensors
+        pe = wheel.pe_torque(t0 + self.h * np.arange(1, n_sub + 1), self.exp.wheel)
         integrated = sen.speed_source == _INTEGRATED_ACCEL
-        gnss_row = np.where(fixes, np.cumsum(fixes) - 1, -1) if integrated else np.full(n_sub, -1)
+        fixes = sensors.gnss_fixes(t0, n_sub, self.h, self.exp.sensors.gnss_rate_hz) & integrated
+        gnss_row = np.where(fixes, np.cumsum(fixes) - 1, -1)
         # the noise of the step, drawn in a fixed order: accelerometer, encoder, speed, GNSS
-        accel_noise = _normal_rows(rng, sen.accel_sigma, n_sub, n)
-        encoder_noise = _normal_rows(rng, sen.encoder_sigma, n_sub, n)
         reference = sen.speed_source == _REFERENCE_WHEEL
-        speed_noise = _normal_rows(rng, sen.speed_sigma if reference else 0.0, n_sub, n)
-        gnss_noise = _normal_rows(
-            rng, sen.gnss_sigma if integrated else 0.0, max(fixes.sum(), 1), n
-        )
+        accel_noise = self._noise(rng, "accel", sen.accel_sigma, n_sub, n)
+        encoder_noise = self._noise(rng, "encoder", sen.encoder_sigma, n_sub, n)
+        speed_noise = self._noise(rng, "speed", sen.speed_sigma * reference, n_sub, n)
+        gnss_noise = self._noise(rng, "gnss", sen.gnss_sigma, int(fixes.sum()), n)
         s = state
-        _advance_kernel(
+        _KERNELS[self.tyre.stribeck_exponent == 0.5](
             s["omega"], s["z"], s["zhat"], s["v_hat"], s["f_filt"], s["phi_filt"],
             s["theta_local"], s["P_local"], s["theta_coop"], s["P_coop"],
             s["speed_bias"], s["speed_stuck"], s["excited"],
@@ -248,13 +236,20 @@ class Onboard:
             self.h, self.tyre, self.wheel, self.sensors, self.lspi, self.gains,
         )  # fmt: skip
 
-
-def _normal_rows(rng: np.random.Generator, sigma: float, rows: int, n: int) -> np.ndarray:
-    """Standard normal draws of shape (rows, n) for a noise of standard deviation `sigma`;
-    one row of zeros, without drawing, when the noise is off."""
-    if sigma <= 0.0:
-        return np.zeros((1, n))
-    return noise.standard_normal(rng, (rows, n))
+    def _noise(
+        self, rng: np.random.Generator, channel: str, sigma: float, rows: int, n: int
+    ) -> np.ndarray:
+        """Standard normal draws (rows, n) for a noise of standard deviation `sigma`, in a
+        buffer kept between calls (megabytes allocated per step would cost more in page faults
+        than the draws); one row of zeros, without drawing, when the noise is off."""
+        if sigma <= 0.0 or rows == 0:
+            return np.zeros((1, n))
+        size = rows * n
+        if self._buffers.get(channel, np.empty(0)).size < size:
+            self._buffers[channel] = np.empty(size)
+        out = self._buffers[channel][:size].reshape(rows, n)
+        noise.fill_standard_normal(rng, out)
+        return out
 
 
 def _as_float(values, n: int) -> np.ndarray:

@@ -22,6 +22,33 @@ def run_cli(
     )
 
 
+def make_city_scenario(scen: Path) -> Path:
+    """A SUMO scenario coopest did not design: a netgenerate grid with traffic lights,
+    gzipped, cars and trucks from randomTrips.py, no lane friction set anywhere."""
+    import gzip
+
+    from coopest.sim import nets
+
+    scen.mkdir(parents=True)
+    grid = [nets.binary("netgenerate"), "--grid", "--grid.number", "4", "--grid.length", "150",
+            "--default.lanenumber", "2", "--tls.guess", "true", "-o", "grid.net.xml"]  # fmt: skip
+    nets.run_tool(grid, scen)
+    for prefix, vclass in (("car", "passenger"), ("truck", "truck")):
+        trips = [*nets.tool("randomTrips.py"), "-n", "grid.net.xml", "-o", f"{prefix}.trips.xml",
+                 "--prefix", prefix, "--vehicle-class", vclass, "--period", "0.8", "--end", "120",
+                 "--seed", "7", "--validate"]  # fmt: skip
+        nets.run_tool(trips, scen)
+    with (scen / "grid.net.xml").open("rb") as src, gzip.open(scen / "grid.net.xml.gz", "wb") as gz:
+        gz.write(src.read())
+    (scen / "grid.net.xml").unlink()
+    (scen / "city.sumocfg").write_text(
+        '<configuration><input><net-file value="grid.net.xml.gz"/>'
+        '<route-files value="car.trips.xml,truck.trips.xml"/></input>'
+        '<processing><time-to-teleport value="20"/></processing></configuration>'
+    )
+    return scen / "city.sumocfg"
+
+
 @pytest.fixture
 def cli():
     return run_cli

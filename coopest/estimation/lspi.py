@@ -19,9 +19,9 @@ import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from numba.extending import register_jitable
 
 from coopest.physics.lugre import stribeck
+from coopest.physics.numeric import jitable
 
 if TYPE_CHECKING:
     from coopest.config import EstimatorConfig, TyreConfig
@@ -51,14 +51,14 @@ class LspiConstants(NamedTuple):
         )
 
 
-@register_jitable
+@jitable
 def zfilter_step(zhat, mu_meas, vr, p, k):
     """ẑ one step h later [m]: exact discretisation of σ1·dẑ/dt = μ_meas − σ0·ẑ − σ2·vr for
     inputs held over the step at the new sample's value."""
     return k.zfilter_decay * zhat + k.zfilter_gain * (mu_meas - p.sigma2 * vr)
 
 
-@register_jitable
+@jitable
 def regression(zhat, mu_meas, vr, r_omega, p, k):
     """(f [-], φ [-]) of the linear parametric model f = θ·φ (module doc)."""
     f = (
@@ -70,7 +70,7 @@ def regression(zhat, mu_meas, vr, r_omega, p, k):
     return f, phi
 
 
-@register_jitable
+@jitable
 def lowpass(y, u, k):
     """y one step later through 1/(s + λ), exact for u held over the step (y = u if λ = 0)."""
     return k.lowpass_decay * y + k.lowpass_gain * u

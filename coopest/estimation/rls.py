@@ -21,9 +21,8 @@ import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from numba.extending import register_jitable
 
-from coopest.physics.numeric import clip, where
+from coopest.physics.numeric import clip, jitable, where
 
 if TYPE_CHECKING:
     from coopest.config import EstimatorConfig
@@ -54,7 +53,7 @@ class RlsGains(NamedTuple):
         )
 
 
-@register_jitable
+@jitable
 def rls_step(theta, p, f, phi, g):
     """One update of (θ̂, P) with the sample (f, φ); returns (θ̂⁺, P⁺, updated [bool])."""
     phi2 = phi * phi

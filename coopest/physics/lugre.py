@@ -9,8 +9,9 @@ longitudinal tyre force F_x / F_n [-], negative when braking.
 
 The functions are plain numpy on scalars or arrays (broadcasting). They take the tyre
 parameters as any object with the field names of :class:`coopest.config.TyreConfig`
-(``TyreConfig`` itself, or :class:`TyreConstants`), and use nothing but ufuncs and arithmetic,
-so that the on-board kernel compiles the very same functions with numba.
+(``TyreConfig`` itself, or :class:`TyreConstants`); those marked ``@jitable`` are also
+compiled by numba into the on-board kernel (coopest.onboard), so the kernel runs the very
+formulas tested here.
 """
 
 from __future__ import annotations
@@ -18,9 +19,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from numba.extending import register_jitable
 
-from coopest.physics.numeric import exp_neg, sqrt
+from coopest.physics.numeric import exp_neg, jitable, power, sqrt
 
 if TYPE_CHECKING:
     from coopest.config import TyreConfig
@@ -43,6 +43,13 @@ class TyreConstants(NamedTuple):
         return cls(*(float(getattr(tyre, name)) for name in cls._fields))
 
 
+@jitable
+def with_square_root_stribeck(p):
+    """`p` with the Stribeck exponent a literal 0.5: compiled code then folds the
+    exponent test in :func:`stribeck` away and uses √ (for p.stribeck_exponent == 0.5)."""
+    return TyreConstants(p.sigma0, p.sigma1, p.sigma2, p.mu_c, p.mu_s, p.v_s, 0.5, p.kappa)
+
+
 def default_tyre() -> TyreConfig:
     """The default parameter set (Canudas de Wit & Tsiotras 1999)."""
     from coopest.config import TyreConfig  # config imports coopest.physics: import lazily
@@ -50,22 +57,23 @@ def default_tyre() -> TyreConfig:
     return TyreConfig()
 
 
-@register_jitable
+@jitable
 def stribeck(vr, p):
     """g(vr) = μc + (μs − μc)·exp(−|vr/vs|^a) [-], paper eq. 10."""
     return _stribeck_and_slope(vr, p)[0]
 
 
-@register_jitable
+@jitable
 def _stribeck_and_slope(vr, p):
     """g(vr) and |vr|·dg/d|vr| = −a·|vr/vs|^a·(μs − μc)·exp(−|vr/vs|^a) (finite at vr = 0)."""
     x = np.abs(vr) / p.v_s
-    s = sqrt(x)
+    a = p.stribeck_exponent
+    s = sqrt(x) if a == 0.5 else power(x, a)
     decay = (p.mu_s - p.mu_c) * exp_neg(s)
-    return p.mu_c + decay, -p.stribeck_exponent * s * decay
+    return p.mu_c + decay, -a * s * decay
 
 
-@register_jitable
+@jitable
 def relaxation(vr, r_omega, theta, p):
     """Bristle relaxation rate c [1/s] and its slope dc/dvr [1/m]: dz/dt = vr − c·z with
 
@@ -82,25 +90,21 @@ def relaxation(vr, r_omega, theta, p):
     return c, dc
 
 
-@register_jitable
 def relaxation_rate(vr, r_omega, theta, p):
     """c = θ·σ0·|vr|/g(vr) + κ·|r·ω| [1/s] (see :func:`relaxation`)."""
     return relaxation(vr, r_omega, theta, p)[0]
 
 
-@register_jitable
 def z_rate(z, vr, theta, p, r_omega=0.0):
     """dz/dt [m/s], paper eq. 8 (with the averaged-lumped κ term when p.kappa > 0)."""
     return vr - relaxation_rate(vr, r_omega, theta, p) * z
 
 
-@register_jitable
 def friction(z, vr, theta, p, r_omega=0.0):
     """μ = σ0·z + σ1·dz/dt + σ2·vr [-], paper eq. 9."""
     return p.sigma0 * z + p.sigma1 * z_rate(z, vr, theta, p, r_omega) + p.sigma2 * vr
 
 
-@register_jitable
 def z_step(z, vr, theta, h, p, r_omega=0.0):
     """One semi-implicit step of the bristle state [m] (SPEC §4).
 

@@ -12,9 +12,9 @@ The vehicle speed v in vr = r·ω − v comes from `sensors.speed_source`:
 
 A faulty vehicle's speed sensor adds a bias or is stuck at a value; a ``lying`` vehicle
 measures honestly but broadcasts a fixed θ (its `lying_theta` column; the cooperation layer
-applies it). The noise arguments are standard normal draws (the kernel draws them from the
-run's generator); the formulas are numpy on scalars or arrays and numba-compiled in the
-kernel.
+applies it). The noise arguments are standard normal draws (drawn per SUMO step by
+:mod:`coopest.physics.noise`); the formulas are numpy on scalars or arrays, and those marked
+``@jitable`` are compiled into the on-board kernel.
 """
 
 from __future__ import annotations
@@ -23,9 +23,8 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from numba.extending import register_jitable
 
-from coopest.physics.numeric import where
+from coopest.physics.numeric import jitable, where
 from coopest.physics.wheel import GRAVITY
 
 if TYPE_CHECKING:
@@ -56,37 +55,37 @@ class SensorConstants(NamedTuple):
         )
 
 
-@register_jitable
+@jitable
 def accelerometer(mu, noise, s):
     """a_meas = g·μ + σ_a·noise [m/s²] (F_n·μ/m with F_n = m·g)."""
     return GRAVITY * mu + s.accel_sigma * noise
 
 
-@register_jitable
+@jitable
 def encoder(omega, noise, s):
     """ω_meas = ω + σ_ω·noise [rad/s]."""
     return omega + s.encoder_sigma * noise
 
 
-@register_jitable
+@jitable
 def reference_wheel_speed(v, noise, s):
     """v + σ_v·noise [m/s] from a non-driven wheel (its bias is in the per-vehicle column)."""
     return v + s.speed_sigma * noise
 
 
-@register_jitable
+@jitable
 def integrated_speed(v_hat, a_meas, h):
     """v̂ + h·a_meas [m/s]: one step of the integrated accelerometer."""
     return v_hat + h * a_meas
 
 
-@register_jitable
+@jitable
 def gnss_correction(v_hat, v, noise, s):
     """v̂ + k·(v + σ_gnss·noise − v̂) [m/s]: a GNSS speed fix."""
     return v_hat + s.gnss_gain * (v + s.gnss_sigma * noise - v_hat)
 
 
-@register_jitable
+@jitable
 def faulty_speed(v_meas, bias, stuck):
     """The speed the estimator gets [m/s]: v_meas + bias, or `stuck` where it is not NaN."""
     return where(np.isnan(stuck), v_meas + bias, stuck)

@@ -23,8 +23,8 @@ the wheel but not turn it backwards: ω ≥ 0.
 T_e is the persistent-excitation torque Σ A_i·sin(2π·f_i·t) (paper eq. 35: 8·sin(16πt) +
 20·sin(20πt) N·m).
 
-Like :mod:`coopest.physics.lugre`, the functions are numpy on scalars or arrays, and the
-on-board kernel compiles the same functions with numba.
+Like :mod:`coopest.physics.lugre`, the functions are numpy on scalars or arrays; those marked
+``@jitable`` are compiled into the on-board kernel.
 """
 
 from __future__ import annotations
@@ -32,10 +32,9 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from numba.extending import register_jitable
 
 from coopest.physics.lugre import slip_at_friction_fraction, z_rate
-from coopest.physics.numeric import clip, where
+from coopest.physics.numeric import clip, jitable, where
 
 if TYPE_CHECKING:
     from coopest.config import TyreConfig, WheelConfig
@@ -87,20 +86,19 @@ def pe_torque(t, wheel: WheelConfig) -> np.ndarray:
     return torque
 
 
-@register_jitable
+@jitable
 def chassis_speed(v0, a, tau):
     """SUMO's speed v0 + a·τ [m/s] a time τ [s] into the step, never below standstill."""
     v = v0 + a * tau
     return where(v > 0.0, v, 0.0)
 
 
-@register_jitable
+@jitable
 def excess_slip(vr, w):
     """vr − clip(vr, −vr_lim, vr_lim) [m/s]: how far the slip is beyond the limiter's band."""
     return vr - clip(vr, -w.slip_limit, w.slip_limit)
 
 
-@register_jitable
 def tracking_torque(omega, vr, a, mu, w):
     """T_track [N·m]: feed-forward + force-error feedback + slip limiter (module doc)."""
     feed_forward = w.radius * w.mass * a + w.inertia * a / w.radius + w.damping * omega
@@ -109,7 +107,6 @@ def tracking_torque(omega, vr, a, mu, w):
     return feed_forward + feedback + limiter
 
 
-@register_jitable
 def wheel_rates(z, omega, v, a, t_e, theta, p, w):
     """Right-hand side of the wheel in its original form: (dz/dt [m/s], dω/dt [rad/s²], μ).
 
@@ -123,7 +120,7 @@ def wheel_rates(z, omega, v, a, t_e, theta, p, w):
     return dz, domega, mu
 
 
-@register_jitable
+@jitable
 def wheel_step(z, vr, c, dc, v_next, a, t_e, h, p, w):
     """One step h [s] of the bristle state z [m] and slip vr [m/s]; returns (z⁺, vr⁺).
 

@@ -133,3 +133,25 @@ def test_malformed_network_file_exits_2(tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "broken.net.xml" in proc.stderr
     assert not out.exists()
+
+
+def test_run_on_a_scenario_the_project_did_not_design(tmp_path):
+    """`scenario.sumocfg`: a foreign grid city with traffic lights, trucks and teleports."""
+    from tests.conftest import make_city_scenario
+
+    cfg = make_city_scenario(tmp_path / "city")
+    out = tmp_path / "out"
+    proc = run_cli(
+        "run", "--set", f'scenario.sumocfg="{cfg}"', "--set", "scenario.duration_s=60",
+        "--set", "record.edges=true", "--set", "fleet.penetration=0.5", "--out", str(out),
+        "--quiet",
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    vehicles = pd.read_parquet(out / "vehicles.parquet")
+    assert list(vehicles.columns[: len(VEHICLE_COLUMNS)]) == VEHICLE_COLUMNS
+    assert set(vehicles["role"]) == {"connected", "unconnected"}
+    connected = vehicles[vehicles["role"] == "connected"]
+    assert connected["theta_local"].notna().all() and connected["theta_coop"].notna().all()
+    assert vehicles.loc[vehicles["role"] == "unconnected", "theta_local"].isna().all()
+    assert np.allclose(vehicles["mu_true"], 1.0)  # no friction set: SUMO's default
+    assert len(pd.read_parquet(out / "network.parquet")) == 600

@@ -16,6 +16,7 @@ from coopest.errors import BadInput
 from coopest.physics.wheel import GRAVITY
 from coopest.sim import nets
 from coopest.sim.sumo import SumoSimulation, sumo_command
+from tests.conftest import make_city_scenario
 
 pytestmark = pytest.mark.sumo
 
@@ -274,25 +275,8 @@ def test_the_same_approach_on_dry_road_stops_in_time(tmp_path):
 def test_a_foreign_sumocfg_scenario_runs(tmp_path):
     """A scenario coopest did not design: a netgenerate grid with traffic lights, gzipped,
     cars and trucks from randomTrips.py, no lane friction set anywhere."""
-    scen = tmp_path / "city"
-    scen.mkdir()
-    grid = [nets.binary("netgenerate"), "--grid", "--grid.number", "4", "--grid.length", "150",
-            "--default.lanenumber", "2", "--tls.guess", "true", "-o", "grid.net.xml"]  # fmt: skip
-    nets.run_tool(grid, scen)
-    for prefix, vclass in (("car", "passenger"), ("truck", "truck")):
-        trips = [*nets.tool("randomTrips.py"), "-n", "grid.net.xml", "-o", f"{prefix}.trips.xml",
-                 "--prefix", prefix, "--vehicle-class", vclass, "--period", "0.8", "--end", "120",
-                 "--seed", "7", "--validate"]  # fmt: skip
-        nets.run_tool(trips, scen)
-    with (scen / "grid.net.xml").open("rb") as src, gzip.open(scen / "grid.net.xml.gz", "wb") as gz:
-        gz.write(src.read())
-    (scen / "grid.net.xml").unlink()
-    (scen / "city.sumocfg").write_text(
-        '<configuration><input><net-file value="grid.net.xml.gz"/>'
-        '<route-files value="car.trips.xml,truck.trips.xml"/></input>'
-        '<processing><time-to-teleport value="20"/></processing></configuration>'
-    )
-    overrides = (f'scenario.sumocfg="{scen / "city.sumocfg"}"',)
+    cfg = make_city_scenario(tmp_path / "city")
+    overrides = (f'scenario.sumocfg="{cfg}"',)
     with simulation(tmp_path, *overrides) as sim:
         observations = advance(sim, 100)
         blocker = observations[-1].ids[0]

@@ -1,0 +1,87 @@
+"""LSPI regression (SPEC §5, §9): f = θ·φ, the θ-free z filter, the 1/(s+λ) filter."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from coopest import config
+from coopest.estimation import lspi
+from coopest.physics import lugre, wheel
+from coopest.physics.wheel import GRAVITY
+
+H = 1e-3
+
+
+def constants(overrides=()):
+    exp = config.load(None, list(overrides))
+    return exp, lugre.TyreConstants.of(exp.tyre), lspi.LspiConstants.of(exp.estimator, exp.tyre, H)
+
+
+@pytest.mark.parametrize("kappa", [0.0, 4.7])
+def test_regression_is_exactly_linear_in_theta_on_the_lugre_state(kappa):
+    # with ẑ = z and μ from LuGre, f = θ·φ holds identically (|vr| in φ, SPEC §9.1)
+    exp, _, k = constants([f"tyre.kappa={kappa}"])
+    p = exp.tyre
+    rng = np.random.default_rng(0)
+    z, vr = rng.uniform(-0.02, 0.02, 200), rng.uniform(-5, 5, 200)
+    r_omega, theta = rng.uniform(0, 40, 200), rng.uniform(0.8, 20, 200)
+    mu = lugre.friction(z, vr, theta, p, r_omega)
+    f, phi = lspi.regression(z, mu, vr, r_omega, p, k)
+    np.testing.assert_allclose(f, theta * phi, rtol=1e-9, atol=1e-12)
+    if kappa:  # leaving the plant's κ term out of the model breaks the identity
+        _, _, unmodelled = constants([f"tyre.kappa={kappa}", "estimator.kappa_in_model=false"])
+        f_wrong, _ = lspi.regression(z, mu, vr, r_omega, p, unmodelled)
+        np.testing.assert_allclose(f_wrong - f, p.sigma1 * kappa * r_omega * z, rtol=1e-9)
+
+
+def test_theta_free_filter_recovers_the_bristle_state_of_a_braking_wheel():
+    exp, p, k = constants()
+    w = wheel.WheelConstants.of(exp.wheel, exp.tyre, exp.road.brake_margin)
+    theta, a, v0 = 3.0, -0.9 * 0.3 * GRAVITY, 25.0
+    z = vr = zhat = 0.0
+    ratios = []
+    for step in range(1500):
+        v = wheel.chassis_speed(v0, a, step * H)
+        v_next = wheel.chassis_speed(v0, a, (step + 1) * H)
+        c, dc = lugre.relaxation(vr, vr + v, theta, p)
+        t_e = wheel.pe_torque((step + 1) * H, exp.wheel)
+        z, vr = wheel.wheel_step(z, vr, c, dc, v_next, a, t_e, H, p, w)
+        mu = lugre.friction(z, vr, theta, p, vr + v_next)
+        zhat = lspi.zfilter_step(zhat, mu, vr, p, k)
+        f, phi = lspi.regression(zhat, mu, vr, vr + v_next, p, k)
+        if step > 300 and abs(phi) > 1e-3:
+            ratios.append(f / phi)
+    assert zhat == pytest.approx(z, rel=2e-3)
+    assert np.median(ratios) == pytest.approx(theta, rel=0.01)
+
+
+def test_zfilter_is_the_exact_discretisation_of_its_ode():
+    # constant input u = μ − σ2·vr: ẑ(t) = u/σ0·(1 − exp(−σ0·t/σ1))
+    _, p, k = constants()
+    zhat, mu = 0.0, 0.3
+    for _ in range(50):
+        zhat = lspi.zfilter_step(zhat, mu, 0.0, p, k)
+    assert zhat == pytest.approx(
+        mu / p.sigma0 * -math.expm1(-p.sigma0 * 50 * H / p.sigma1), rel=1e-12
+    )
+
+
+def test_lowpass_filter_is_exact_and_off_at_lambda_zero():
+    _, _, paper = constants(["estimator.preset=paper"])
+    lam = 5.0
+    y = 0.0
+    for _ in range(300):
+        y = lspi.lowpass(y, 1.0, paper)
+    assert y == pytest.approx(-math.expm1(-lam * 300 * H) / lam, rel=1e-12)
+    _, _, off = constants()
+    assert lspi.lowpass(123.0, 0.25, off) == 0.25
+
+
+def test_constants_follow_the_config():
+    exp, _, k = constants(["estimator.filter_lambda=2", "tyre.kappa=3"])
+    assert k.kappa_model == 3.0 and k.lowpass_decay == pytest.approx(math.exp(-2e-3))
+    tyre = dataclasses.replace(exp.tyre, kappa=3.0)
+    est = dataclasses.replace(exp.estimator, kappa_in_model=False)
+    assert lspi.LspiConstants.of(est, tyre, H).kappa_model == 0.0
