@@ -34,7 +34,7 @@ _REFERENCE_WHEEL, _INTEGRATED_ACCEL = (
 
 
 def _make_kernel(fingerprint: str, square_root_stribeck: bool):
-    @numba.njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz", "reassoc"})
+    @numba.njit(cache=True, error_model="numpy", fastmath={"contract", "arcp"})
     def advance_kernel(
         omega, z, zhat, v_hat, f_filt, phi_filt, theta_local, p_local, theta_coop, p_coop,
         speed_bias, speed_stuck, excited, vr, mu, mu_meas, v_meas,
@@ -69,7 +69,7 @@ def _make_kernel(fingerprint: str, square_root_stribeck: bool):
                 ci, dci = lugre.relaxation(vri, vri + v_next, theta_true[i], tyre)
                 z[i], vr[i], rate[i], slope[i] = zi, vri, ci, dci
                 mu[i] = tyre.sigma0 * zi + tyre.sigma1 * (vri - ci * zi) + tyre.sigma2 * vri
-            # sensors: every speed source, then the configured one
+            # sensors: every speed source, then the configured one (no branch)
             row_a = k if accel_noise.shape[0] > 1 else 0
             row_e = k if encoder_noise.shape[0] > 1 else 0
             row_v = k if speed_noise.shape[0] > 1 else 0
@@ -82,11 +82,13 @@ def _make_kernel(fingerprint: str, square_root_stribeck: bool):
                 v_ref = sensors.reference_wheel_speed(v_next, speed_noise[row_v, i], sen)
                 v_int = sensors.integrated_speed(v_hat[i], a_meas, h)
                 v_fix = sensors.gnss_correction(v_int, v_next, gnss_noise[row_g, i], sen)
-                v_hat[i] = v_int = numeric.where(fix, v_fix, v_int)
+                v_int = numeric.where(fix, v_fix, v_int)
+                integrated = sen.speed_source == _INTEGRATED_ACCEL
+                v_hat[i] = numeric.where(integrated, v_int, v_hat[i])
                 v_m = numeric.where(
                     sen.speed_source == _REFERENCE_WHEEL,
                     v_ref,
-                    numeric.where(sen.speed_source == _INTEGRATED_ACCEL, v_int, v_next),
+                    numeric.where(integrated, v_int, v_next),
                 )
                 v_m = sensors.faulty_speed(v_m, speed_bias[i], speed_stuck[i])
                 mu_meas[i] = a_meas / wheel.GRAVITY

@@ -27,6 +27,8 @@ from llvmlite import ir
 from numba.core import types
 from numba.extending import intrinsic, overload, register_jitable
 
+import coopest
+
 
 def jitable(function):
     """Mark a numpy-style formula as compiled into the kernels that call it: numba compiles
@@ -40,7 +42,10 @@ def source_fingerprint(*modules) -> str:
     kernel after an edit of a module it calls (the hash enters the key as a closure cell)."""
     digest = hashlib.sha256()
     for module in modules:
-        digest.update(inspect.getsource(module).encode())
+        try:
+            digest.update(inspect.getsource(module).encode())
+        except OSError:  # installed without sources: the version identifies them
+            digest.update(f"{module.__name__} {coopest.__version__}".encode())
     return digest.hexdigest()
 
 

@@ -93,6 +93,16 @@ def test_gnss_noise_enters_through_the_fixes():
     assert_white(state["v_meas"] - 20.0, 0.5)  # the last substep is a fix with gain 1
 
 
+def test_encoder_noise_reaches_the_estimator():
+    quiet = one_substep(["sensors.accel_sigma=0", "sensors.speed_source=exact"])
+    noisy = one_substep(
+        ["sensors.accel_sigma=0", "sensors.speed_source=exact", "sensors.encoder_sigma=0.1"]
+    )
+    np.testing.assert_array_equal(noisy["z"], quiet["z"])  # the plant does not see it
+    assert np.std(noisy["zhat"]) > 0 and np.all(quiet["zhat"] == quiet["zhat"][0])
+    np.testing.assert_array_equal(noisy["v_hat"], 20.0)  # only integrated_accel moves it
+
+
 def test_same_seed_same_measurements():
     a, b, c = (one_substep(seed=s)["mu_meas"] for s in (3, 3, 4))
     np.testing.assert_array_equal(a, b)
