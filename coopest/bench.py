@@ -46,8 +46,10 @@ def bench_experiment(vehicles: int, steps: int, blocks: int, warmup: int) -> con
 
 def _measure(vehicles: int, steps: int, blocks: int, warmup: int) -> dict:
     from coopest.loop import CoSimulation
+    from coopest.runtime import tune_malloc
     from coopest.sim.sumo import SumoSimulation
 
+    tune_malloc()
     exp = bench_experiment(vehicles, steps, blocks, warmup)
     with tempfile.TemporaryDirectory(prefix="coopest-bench-") as work:
         work = Path(work)

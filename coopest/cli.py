@@ -11,6 +11,7 @@ from pathlib import Path
 
 from coopest import DEFAULT_EXPERIMENT, __version__, config
 from coopest.errors import BadInput
+from coopest.runtime import tune_malloc
 
 
 class _Parser(argparse.ArgumentParser):
@@ -113,6 +114,7 @@ COMMANDS = {"run": _cmd_run, "validate": _cmd_validate, "keys": _cmd_keys, "benc
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    tune_malloc()
     try:
         return COMMANDS[args.command](args)
     except BadInput as exc:

@@ -46,6 +46,18 @@ def connected_share_draw(vehicle_ids: Sequence[str], seed: int) -> np.ndarray:
     return out
 
 
+def _lie(payload: dict[str, np.ndarray], lying_theta: np.ndarray) -> None:
+    """Lying broadcasters (sensors.faults kind = lying) send a fixed θ instead of their own;
+    with information weighting they keep their Ω and send q = θ_lie·Ω."""
+    liars = ~np.isnan(lying_theta)
+    if not liars.any():
+        return
+    if "theta" in payload:
+        payload["theta"][liars] = lying_theta[liars]
+    if "q" in payload:
+        payload["q"][liars] = lying_theta[liars] * payload["omega"][liars]
+
+
 class CoSimulation:
     """One experiment's loop over a traffic source, writing tables into `folder`."""
 
@@ -56,9 +68,10 @@ class CoSimulation:
         self.n_steps = round(exp.scenario.duration_s / self.dt)
         self.round_every = steps_per(1.0 / exp.network.beacon_hz, self.dt, "network.beacon_hz")
         self.record_every = steps_per(exp.record.interval_s, self.dt, "record.interval_s")
-        sensors_seed, radio_seed = np.random.SeedSequence(exp.scenario.seed).spawn(2)
+        sensors_seed, radio_seed, faults_seed = np.random.SeedSequence(exp.scenario.seed).spawn(3)
         self.sensor_rng = np.random.default_rng(sensors_seed)
         self.radio_rng = np.random.default_rng(radio_seed)
+        self.faults_rng = np.random.default_rng(faults_seed)
         self.onboard = Onboard(exp)
         self.radio = Radio(exp.network)
         self.coop = Cooperation(exp.consensus, exp.estimator, exp.network, exp.theta0)
@@ -105,6 +118,7 @@ class CoSimulation:
         theta_true = self.mu_s / obs.mu_true[idx]
         n = len(joining)
         columns = self.onboard.new_state(n, v_start, theta_true, self.exp.theta0)
+        self.onboard.assign_faults(columns, joining, self.faults_rng)
         columns.update(self.coop.new_state(n))
         for name in (*self._finished, "exposure_s"):
             columns[name] = np.zeros(n)
@@ -170,6 +184,7 @@ class CoSimulation:
         segments = segment_ids(obs, idx, self.exp.consensus.segment_length_m)
         tick = time.perf_counter()
         payload = self.coop.beacon(t, fleet.columns)  # first: closes a `paper` window
+        _lie(payload, fleet["lying_theta"])
         links = self.radio.exchange(t, fleet.uid, positions, self.radio_rng, payload=payload)
         tock = time.perf_counter()
         result = self.coop.round(t, fleet.columns, links, segments)

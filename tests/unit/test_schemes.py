@@ -56,3 +56,30 @@ def test_information_diffusion_beats_the_paper_scheme_on_a_slippery_road(seed):
     paper = weaving(0.3, 5, seed, 20.0, *RING, *PAPER)
     diffusion = weaving(0.3, 5, seed, 20.0, *RING, *DIFFUSION_INFO)
     assert diffusion.fleet["je_coop"].mean() < 0.7 * paper.fleet["je_coop"].mean()
+
+
+def mixed_road(link_filter: str, weighting: str) -> tuple[np.ndarray, np.ndarray]:
+    """Five vehicles on dry road (μ 0.9) and five on ice (μ 0.1) 200–400 m apart, all in
+    radio range, all braking at 0.9·μ_ice·g. Returns (cooperative θ̂, θ_true) at the end."""
+    n = 10
+    exp = config.load(
+        None,
+        ["scenario.duration_s=12", f"fleet.vehicles={n}", "network.radio=ideal",
+         f"consensus.link_filter={link_filter}", f"consensus.weighting={weighting}"],
+    )  # fmt: skip
+    x0 = np.r_[np.linspace(700.0, 800.0, 5), np.linspace(1000.0, 1100.0, 5)]
+    traffic = ScriptedTraffic(
+        0.1, lambda t: np.full(n, -0.9 * 0.1 * G), x0, np.full(n, 10.0), (0.9, 0.1), (950.0,)
+    )
+    cosim = CoSimulation(exp, traffic)
+    cosim.run(progress=False)
+    assert np.all(traffic.x[:5] < 950.0) and np.all(x0[5:] > 950.0)  # nobody changed stretch
+    return cosim.coop.estimate(cosim.fleet.columns), np.r_[np.full(5, 1.0), np.full(5, 9.0)]
+
+
+def test_same_segment_links_keep_icy_vehicles_right_where_plain_consensus_biases_them():
+    """SPEC §7 (mixed road): road condition is local."""
+    theta, truth = mixed_road("same_segment", "information")
+    np.testing.assert_allclose(theta[5:], truth[5:], rtol=0.05)
+    theta_plain, _ = mixed_road("none", "plain")
+    assert np.all(np.abs(theta_plain[5:] - truth[5:]) > 0.3 * truth[5:])
