@@ -155,3 +155,37 @@ def test_run_on_a_scenario_the_project_did_not_design(tmp_path):
     assert vehicles.loc[vehicles["role"] == "unconnected", "theta_local"].isna().all()
     assert np.allclose(vehicles["mu_true"], 1.0)  # no friction set: SUMO's default
     assert len(pd.read_parquet(out / "network.parquet")) == 600
+
+
+def test_ideal_radio_delivers_exactly_the_pairs_in_range(tmp_path):
+    out = tmp_path / "ideal"
+    proc = run_cli(
+        "run", "--set", "network.radio=ideal", "--set", "scenario.duration_s=5",
+        "--set", "record.edges=true", "--out", str(out), "--quiet",
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    edges = pd.read_parquet(out / "edges.parquet")
+    assert len(edges) and edges["delivered"].all() and (edges["distance"] <= 300.0).all()
+    network = pd.read_parquet(out / "network.parquet")
+    assert (network["dropped"] == 0).all()
+
+
+@pytest.mark.parametrize("alpha", [0.5, 0.9])
+def test_validate_refuses_a_constant_weight_that_cannot_converge(tmp_path, alpha):
+    """Paper eqs. 5–7 on the fixed ring lattice: α ≥ 1/d_max is refused, naming ρ."""
+    proc = run_cli(
+        "validate", "experiments/icy_highway.toml", "--set", "network.topology=ring",
+        "--set", "fleet.vehicles=6", "--set", "consensus.weights=constant",
+        "--set", f"consensus.alpha={alpha}",
+    )  # fmt: skip
+    assert proc.returncode == 2
+    line = proc.stderr.strip()
+    assert "\n" not in line and "consensus.alpha" in line and "ρ" in line, line
+
+
+def test_validate_prints_the_resolved_experiment():
+    proc = run_cli("validate", "experiments/icy_highway.toml", "--set", "consensus.alpha=0.3")
+    assert proc.returncode == 0, proc.stderr
+    resolved = tomllib.loads(proc.stdout)
+    assert resolved["consensus"]["alpha"] == 0.3
+    assert resolved["estimator"]["p0"] == 100.0  # defaults filled in
