@@ -47,6 +47,18 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--gui", action="store_true", help="run in sumo-gui over TraCI")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    sweep = sub.add_parser("sweep", help="run an experiment's [sweep] grid (docs/sweeps.md)")
+    sweep.add_argument("experiment", type=Path, help="experiment TOML with a [sweep] table")
+    sweep.add_argument("--out", type=Path, help="sweep folder (default results/<name>/)")
+    experiment_options(sweep)
+    sweep.add_argument("--workers", type=int, help="local runs at once (default: CPU count)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, tcp://HOST:PORT")
+    sweep.add_argument("--resume", action="store_true", help="run only failed or missing points")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    report = sub.add_parser("report", help="figures and report.md for a run or sweep folder")
+    report.add_argument("folder", type=Path, help="a run folder or a sweep folder")
+
     val = sub.add_parser("validate", help="check an experiment file and print it resolved")
     val.add_argument("experiment", type=Path)
     experiment_options(val)
@@ -100,6 +112,37 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    exp = config.load(args.experiment, args.set)
+    if args.workers is not None and args.scheduler:
+        raise BadInput("--workers: not with --scheduler (the Dask cluster has its own workers)")
+    from coopest.sweep import run_sweep
+
+    out, table = run_sweep(
+        exp,
+        out=args.out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        resume=args.resume,
+        progress=not args.quiet,
+        argv=sys.argv,
+    )
+    failed = table[table["status"] != "ok"]
+    print(f"sweep: {out} ({len(table) - len(failed)} ok, {len(failed)} failed)")
+    for row in failed.itertuples():
+        print(f"  failed {row.run}: {row.error}")
+    if len(failed):
+        print("rerun the failed points with --resume", file=sys.stderr)
+    return 1 if len(failed) else 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from coopest.report import write_report
+
+    print(f"report: {write_report(args.folder)}")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from coopest.bench import run_bench
 
@@ -109,7 +152,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"run": _cmd_run, "validate": _cmd_validate, "keys": _cmd_keys, "bench": _cmd_bench}
+COMMANDS = {
+    "run": _cmd_run,
+    "sweep": _cmd_sweep,
+    "report": _cmd_report,
+    "validate": _cmd_validate,
+    "keys": _cmd_keys,
+    "bench": _cmd_bench,
+}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -345,6 +345,19 @@ class EgoConfig:
     depart_speed_mps: float = param(25.0, "departure speed", "m/s", ge=0)
     lane: int = param(0, "desired lane index (y_ref is its centre)", ge=0)
     v_ref_mps: float = param(30.0, "reference speed", "m/s", gt=0)
+    max_speed_lat_mps: float = param(
+        3.0, "SUMO's lateral speed limit of the ego (sublane moves)", "m/s", gt=0
+    )
+    speed_mode: int = param(
+        0, "SUMO speed mode of the ego (0: no SUMO safety checks, the MPC is responsible)", ge=0
+    )
+    lane_change_mode: int = param(
+        0, "SUMO lane-change mode of the ego (0: no autonomous lane changes)", ge=0
+    )
+    obstacle_edge: str = param("", "edge of a vehicle placed in the ego's way (empty = none)")
+    obstacle_pos_m: float = param(0.0, "its position along the edge", "m", ge=0)
+    obstacle_lane: int = param(0, "its lane index", ge=0)
+    obstacle_speed_mps: float = param(0.0, "its constant speed (0 = stopped)", "m/s", ge=0)
 
 
 @dataclass(frozen=True)
@@ -356,6 +369,27 @@ class MpcConfig:
     )
     horizon: int = param(20, "H, prediction horizon steps", ge=1)
     rate_hz: float = param(10.0, "MPC rate", "Hz", gt=0)
+    vx_max_mps: float = param(40.0, "vx_max, upper bound of the predicted speed (eq. 25)", "m/s", gt=0)
+    beta_max_rad: float = param(
+        0.1, "β_max, slip-angle bound |vy| ≤ vx·tan(β_max) (eq. 27)", "rad", gt=0, lt=1.5
+    )
+    lsx0_m: float = param(
+        10.0, "LSx0, longitudinal keep-out semi-axis at zero closing speed (eq. 31)", "m", gt=0
+    )
+    lsy_m: float = param(2.0, "LSy, lateral keep-out semi-axis around a vehicle (eq. 29)", "m", gt=0)
+    road_lsy_m: float = param(
+        1.0, "LSy of the road bounds y_min + LSy ≤ y ≤ y_max − LSy (eq. 28)", "m", ge=0
+    )
+    alpha_y: float = param(1.0, "α_y, weight of (y − y_ref)² (eq. 34)", "1/m²", ge=0)
+    w_v: float = param(1.0, "w_v, weight of (vx − v_ref)² (SPEC §8)", "s²/m²", ge=0)
+    s_ax: float = param(1.0, "S_11, weight of ax² (eq. 34)", "s⁴/m²", gt=0)
+    s_ay: float = param(1.0, "S_22, weight of ay² (eq. 34)", "s⁴/m²", gt=0)
+    sensing_range_m: float = param(
+        300.0, "vehicles within this distance of the ego are obstacles", "m", gt=0
+    )
+    max_obstacles: int = param(8, "M, obstacle slots: the nearest M vehicles in range", ge=1)
+    tol: float = param(1e-7, "Clarabel tol_gap_abs, tol_gap_rel and tol_feas", gt=0)
+    max_iter: int = param(50, "Clarabel iteration limit (then the fallback)", ge=1)
 
 
 @dataclass(frozen=True)
@@ -369,12 +403,23 @@ class RecordConfig:
 
 @dataclass(frozen=True)
 class SweepConfig:
-    """A grid of runs: `"dotted.key" = [values...]` entries and `seeds`."""
+    """A grid of runs (`coopest sweep`, docs/sweeps.md): `"dotted.key" = [values...]` axes, the
+    grid being their Cartesian product in file order, run once per entry of `seeds`. An axis
+    `"key.a,key.b" = [[a1, b1], [a2, b2]]` sets several keys together."""
 
-    seeds: tuple[int, ...] = param((), "seeds of every grid point (empty = scenario.seed)")
+    seeds: tuple[int, ...] = param(
+        (), "replicate seeds, each run on every grid point (empty = scenario.seed)"
+    )
     grid: tuple[tuple[str, tuple[Any, ...]], ...] = param(
         (), "swept keys and their values, in file order"
     )
+    paired: bool = param(
+        False,
+        "false: every point gets its own run seed, SeedSequence(seed).spawn(points)[point]; "
+        "true: all grid points of one replicate share SeedSequence(seed) (common random "
+        "numbers: the same traffic and noise, so differences come from the swept keys)",
+    )
+    timeout_s: float = param(0.0, "wall-clock limit of each run (0 = none)", "s", ge=0)
 
 
 @dataclass(frozen=True)
@@ -495,17 +540,30 @@ def _build(cls: type, data: dict, prefix: str, base: Path) -> Any:
 
 
 def _sweep_table(data: dict, base: Path) -> dict:
-    """`[sweep]` holds `seeds` plus quoted dotted keys; keep file order for the grid."""
+    """`[sweep]` holds its settings (`seeds`, `paired`, ...) plus quoted dotted keys, the axes
+    of the grid (kept in file order); an axis "a.x,b.y" takes one array of values per point."""
+    settings = {f.name for f in dataclasses.fields(SweepConfig)} - {"grid"}
     out: dict[str, Any] = {}
-    grid = []
+    grid, swept = [], set()
     for k, v in data.items():
-        if k == "seeds":
-            out["seeds"] = v
+        if k in settings:
+            out[k] = v
             continue
         if not isinstance(v, list) or not v:
             raise BadInput(f"sweep.{k}: expected a non-empty array of values")
-        _lookup_field(k)  # the swept key must exist
-        grid.append([k, v])
+        keys = [part.strip() for part in k.split(",")]
+        for key in keys:
+            _lookup_field(key)  # the swept key must exist
+            if key == "scenario.seed":
+                raise BadInput("sweep.scenario.seed: the seeds of a sweep are sweep.seeds")
+            if key in swept:
+                raise BadInput(f"sweep.{key}: swept twice")
+            swept.add(key)
+        if len(keys) > 1:
+            if not all(isinstance(p, list) and len(p) == len(keys) for p in v):
+                raise BadInput(f"sweep.{k}: every value must be an array of {len(keys)} values")
+            v = [tuple(p) for p in v]
+        grid.append([",".join(keys), v])
     out["grid"] = grid
     return out
 
@@ -646,6 +704,11 @@ def _check_consistency(exp: Experiment) -> None:
         raise BadInput(f"scenario.sumocfg: {s.sumocfg}: no such file")
     if s.net_file is not None and not s.net_file.is_file():
         raise BadInput(f"scenario.net_file: {s.net_file}: no such file")
+    if exp.ego.enabled and s.lateral_resolution_m <= 0:
+        raise BadInput(
+            "scenario.lateral_resolution_m: the ego moves laterally through SUMO's sublane "
+            "model: set a lateral resolution > 0 (e.g. 0.4)"
+        )
     if not any(v.share > 0 for v in exp.fleet.vtypes):
         raise BadInput("fleet.vtypes: at least one vType needs a positive share")
 
@@ -690,7 +753,7 @@ def to_dict(exp: Experiment) -> dict:
     for f in dataclasses.fields(exp):
         sec = _to_toml_value(getattr(exp, f.name))
         if f.name == "sweep":
-            sec = {"seeds": sec["seeds"], **dict(sec["grid"])}
+            sec = {k: v for k, v in sec.items() if k != "grid"} | dict(sec["grid"])
         out[f.name] = sec
     return out
 

@@ -21,11 +21,13 @@ from tqdm import tqdm
 from coopest.checks import steps_per
 from coopest.config import Experiment
 from coopest.consensus.cooperation import Cooperation
+from coopest.ego import EGO_ID, Ego
 from coopest.fleet import Fleet
 from coopest.network.radio import Radio
 from coopest.onboard import Onboard
 from coopest.recording import (
     EDGES_SCHEMA,
+    EGO_SCHEMA,
     NETWORK_SCHEMA,
     VEHICLES_SCHEMA,
     RunFolder,
@@ -33,7 +35,7 @@ from coopest.recording import (
 )
 from coopest.road import segment_ids
 
-ROLE_CONNECTED, ROLE_UNCONNECTED = "connected", "unconnected"
+ROLE_EGO, ROLE_CONNECTED, ROLE_UNCONNECTED = "ego", "connected", "unconnected"
 
 
 def connected_share_draw(vehicle_ids: Sequence[str], seed: int) -> np.ndarray:
@@ -76,6 +78,10 @@ class CoSimulation:
         self.radio = Radio(exp.network)
         self.coop = Cooperation(exp.consensus, exp.estimator, exp.network, exp.theta0)
         self.fleet = Fleet()
+        self.ego = None
+        if exp.ego.enabled:
+            self.ego = Ego(exp, traffic, self.dt)
+            self.ego_every = steps_per(1.0 / exp.mpc.rate_hz, self.dt, "mpc.rate_hz")
         self.mu_s = exp.tyre.mu_s
         self.step_index = 0
         self.collisions = 0
@@ -83,7 +89,7 @@ class CoSimulation:
         self._finished = {k: [] for k in ("je_local", "je_coop", "je_mu_local", "je_mu_coop")}
         self._sq = {"local": 0.0, "coop": 0.0}
         self._exposure = 0.0
-        self.meta: dict = {}
+        self.meta: dict = self.ego.meta if self.ego is not None else {}
         self.timings: dict[str, float] = defaultdict(float)  # [s] per part of the step (bench)
         fmt = exp.record.format
         if folder is not None:
@@ -92,8 +98,9 @@ class CoSimulation:
             self.edges_table = (
                 folder.table("edges", EDGES_SCHEMA, fmt) if exp.record.edges else None
             )
+            self.ego_table = folder.table("ego", EGO_SCHEMA, fmt) if self.ego else None
         else:
-            self.vehicles_table = self.network_table = self.edges_table = None
+            self.vehicles_table = self.network_table = self.edges_table = self.ego_table = None
 
     # ---------------------------------------------------------------- fleet bookkeeping
 
@@ -110,7 +117,8 @@ class CoSimulation:
         if not new:
             return
         draw = connected_share_draw(new, self.exp.scenario.seed)
-        joining = [v for v, u in zip(new, draw, strict=True) if u < self.exp.fleet.penetration]
+        penetration = self.exp.fleet.penetration
+        joining = [v for v, u in zip(new, draw, strict=True) if u < penetration or v == EGO_ID]
         if not joining:
             return
         idx = np.fromiter((obs_row[v] for v in joining), dtype=np.int64)
@@ -129,6 +137,8 @@ class CoSimulation:
     def step(self) -> None:
         k = self.step_index
         clock = time.perf_counter
+        if self.ego is not None:
+            self.ego.before_step((k + 1) * self.dt)
         tick = clock()
         obs = self.traffic.step()
         t = obs.t
@@ -157,6 +167,11 @@ class CoSimulation:
         if round_now and len(fleet):
             degree = self._beacon_round(t, obs, idx, record_now)
         tock = clock()
+        if self.ego is not None and EGO_ID in obs_row and (k + 1) % self.ego_every == 0:
+            self._drive_ego(t, obs, obs_row[EGO_ID])
+        tick = clock()
+        self.timings["mpc"] += tick - tock
+        tock = tick
         self.traffic.apply_friction_caps(obs.ids, obs.mu_true)
         tick = clock()
         self.timings["sumo"] += tick - tock
@@ -205,10 +220,20 @@ class CoSimulation:
             )
         return result.degree
 
+    def _drive_ego(self, t: float, obs, row: int) -> None:
+        (ego,) = self.fleet.rows([EGO_ID])
+        c = self.fleet.columns
+        theta_coop = self.coop.estimate(c)[ego]
+        record = self.ego.control(t, obs, row, float(c["theta_local"][ego]), float(theta_coop))
+        if self.ego_table is not None:
+            self.ego_table.append({**record, "t": sim_time(t)})
+
     def _record_vehicles(self, t, obs, idx, theta_true, degree) -> None:
         n = len(obs.ids)
         role = np.full(n, ROLE_UNCONNECTED, dtype=object)
         role[idx] = ROLE_CONNECTED
+        if self.ego is not None and EGO_ID in self.fleet:
+            role[idx[self.fleet.rows([EGO_ID])]] = ROLE_EGO
         est = {k: np.full(n, np.nan) for k in ("theta_local", "theta_coop")}
         deg = np.full(n, -1, dtype=np.int32)
         c = self.fleet.columns
@@ -279,8 +304,18 @@ class CoSimulation:
             "rmse_mu_local": math.sqrt(self._sq["local"] / exposure) if exposure else math.nan,
             "rmse_mu_coop": math.sqrt(self._sq["coop"] / exposure) if exposure else math.nan,
             "collisions": self.collisions,
-            "min_gap_m": math.nan,
-            "friction_violations": 0,
-            "mpc_solve_ms_p50": math.nan,
-            "mpc_solve_ms_p95": math.nan,
+            **self._ego_summary(),
+        }
+
+    def _ego_summary(self) -> dict:
+        """The ego keys of summary.json (SPEC §10); NaN (null in JSON) without an ego."""
+        ego = self.ego
+        solve = np.asarray(ego.solve_ms if ego is not None else [])
+        return {
+            "min_gap_m": ego.min_gap if ego is not None and ego.solve_ms else math.nan,
+            "friction_violations": ego.violations if ego is not None else 0,
+            "mpc_solve_ms_p50": float(np.percentile(solve, 50)) if solve.size else math.nan,
+            "mpc_solve_ms_p95": float(np.percentile(solve, 95)) if solve.size else math.nan,
+            "mpc_infeasible": ego.infeasible if ego is not None else 0,
+            "ego_collision": bool(ego.collided) if ego is not None else False,
         }

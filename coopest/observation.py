@@ -55,3 +55,20 @@ class Observation:
     def edge_id(self) -> np.ndarray:
         """SUMO edge id of each vehicle."""
         return np.asarray(self.edge_ids, dtype=object)[self.edge]
+
+
+@dataclass(frozen=True)
+class EgoPose:
+    """Where one vehicle is on its road: the frame of the ego's MPC."""
+
+    heading_rad: float  # SUMO angle: 0 = north, clockwise
+    lateral_offset_m: float  # from the lane centre, left positive
+    lane_index: int  # 0 = rightmost
+    lane_width_m: float
+    lanes: int  # lanes of the edge
+    length_m: float
+
+    @property
+    def road_y(self) -> float:
+        """Lateral position across the road from its right edge [m]."""
+        return (self.lane_index + 0.5) * self.lane_width_m + self.lateral_offset_m

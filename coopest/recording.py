@@ -54,6 +54,27 @@ NETWORK_SCHEMA = pa.schema(
         ("disagreement", pa.float64()),
     ]
 )
+EGO_SCHEMA = pa.schema(
+    [
+        ("t", pa.float64()),
+        ("x", pa.float64()),
+        ("y", pa.float64()),
+        ("vx", pa.float64()),
+        ("vy", pa.float64()),
+        ("ax_cmd", pa.float64()),
+        ("ay_cmd", pa.float64()),
+        ("ax", pa.float64()),
+        ("ay", pa.float64()),
+        ("mu_hat", pa.float64()),
+        ("mu_true", pa.float64()),
+        ("mu_source", pa.string()),
+        ("solve_ms", pa.float64()),
+        ("status", pa.string()),
+        ("min_gap", pa.float64()),
+        ("ttc", pa.float64()),
+        ("collision", pa.bool_()),
+    ]
+)
 EDGES_SCHEMA = pa.schema(
     [
         ("t", pa.float64()),

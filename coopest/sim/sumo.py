@@ -35,7 +35,7 @@ from traci.exceptions import FatalTraCIError, TraCIException
 
 from coopest.config import Experiment, ScenarioConfig, friction_of
 from coopest.errors import BadInput
-from coopest.observation import Collision, Observation
+from coopest.observation import Collision, EgoPose, Observation
 from coopest.physics.wheel import GRAVITY
 from coopest.road import RoadTruth
 from coopest.sim import nets
@@ -390,6 +390,30 @@ class SumoSimulation:
             departPos=f"{depart_pos:g}",
             departSpeed=f"{depart_speed:g}",
         )
+
+    def copy_vtype(self, base: str, new: str, max_speed_lat_mps: float) -> None:
+        """A vType `new` like `base` with its own lateral speed limit (the ego's)."""
+        self._sumo.vehicletype.copy(base, new)
+        self._sumo.vehicletype.setMaxSpeedLat(new, max_speed_lat_mps)
+
+    def pose(self, vehicle_id: str) -> EgoPose:
+        """Heading and lateral place on the road of one vehicle (the ego's MPC frame)."""
+        v, lane = self._sumo.vehicle, self._sumo.lane
+        lane_id = v.getLaneID(vehicle_id)
+        edge = lane_id.rsplit("_", 1)[0]
+        return EgoPose(
+            heading_rad=math.radians(v.getAngle(vehicle_id)),
+            lateral_offset_m=v.getLateralLanePosition(vehicle_id),
+            lane_index=v.getLaneIndex(vehicle_id),
+            lane_width_m=lane.getWidth(lane_id),
+            lanes=self._sumo.edge.getLaneNumber(edge) if not edge.startswith(":") else 1,
+            length_m=v.getLength(vehicle_id),
+        )
+
+    def lengths(self, type_ids: Sequence[str]) -> np.ndarray:
+        """Vehicle length [m] per vType id."""
+        length = {t: self._sumo.vehicletype.getLength(t) for t in set(type_ids)}
+        return np.array([length[t] for t in type_ids], dtype=float)
 
     def set_speed(self, vehicle_id: str, speed: float) -> None:
         """Command a speed [m/s] for the next step (negative = back to the driver model)."""

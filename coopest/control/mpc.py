@@ -1,0 +1,399 @@
+"""Ego adaptive MPC (SPEC §8, paper eqs. 20–35): a point mass driven through its acceleration.
+
+State x = [x, y, vx, vy] [m, m, m/s, m/s], input u = [ax, ay] [m/s²], forward-Euler double
+integrator at Δt (eqs. 20–23). Over the horizon k = 1…H (the states the inputs u_0…u_{H−1}
+decide; x_0 is the measured state):
+
+    min  Σ α_y·(y_k − y_ref)² + w_v·(vx_k − v_ref)² + u_{k−1}ᵀ·S·u_{k−1}             (eq. 34)
+    s.t. ax² + ay² ≤ (μ̂·g)²   (second-order cone, every input)                      (eq. 24)
+         0 ≤ vx_k ≤ vx_max                                                           (eq. 25)
+         |vy_k| ≤ vx_k·tan(β_max)                                                    (eq. 27)
+         y_min + LSy_road ≤ y_k ≤ y_max − LSy_road                                   (eq. 28)
+         every obstacle slot j: n_jk·(x_k, y_k) ≥ r_jk                                (eq. 29)
+
+The last row is the elliptic keep-out (x_r/LSx)² + (y_r/LSy)² ≥ 1 around each surrounding
+vehicle (constant-velocity prediction) linearised about the reference trajectory (the previous
+plan shifted by one step, or constant velocity when there is none): in the coordinates
+q = (x_r/LSx, y_r/LSy) the keep-out is |q| ≥ 1, and its first-order expansion at the reference
+q̄ is q̄ᵀq/|q̄| ≥ 1 — the tangent to the ellipse where the ray to q̄ crosses it. That half-plane
+lies outside the ellipse, so a plan that satisfies it never enters the keep-out. Towards a
+vehicle ahead LSx = LSx0 + max(dx_min, 0) with dx_min = (vx² − vS²)/(2·a_xmin), a_xmin = μ̂·g
+(eqs. 30–31), vx the reference speed at that step; towards a vehicle behind LSx = LSx0.
+
+Every quantity that would divide by a Parameter (LSx, the normals) is computed in numpy: the
+cvxpy problem is built once from Parameters (DPP) and canonicalised once for Clarabel. Each
+step evaluates cvxpy's affine map from the Parameter values to Clarabel's data (P, q, A, b), and
+updates a persistent ``clarabel.DefaultSolver`` in place (same sparsity, symbolic factorisation
+reused; Clarabel is an interior-point method and does not warm-start its iterate). Positions
+are shifted so that the ego is at x = 0 (the along-road coordinate grows without bound).
+
+A solve that Clarabel reports infeasible gives status ``infeasible``; any other failure
+(iteration limit, numerical error) ``fallback``. Both command maximum braking within μ̂ in
+lane: ax = −min(μ̂·g, vx/Δt), the lateral speed damped with what is left of the circle.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import clarabel
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+
+from coopest.config import MpcConfig
+from coopest.physics.wheel import GRAVITY
+
+OPTIMAL, INFEASIBLE, FALLBACK = "optimal", "infeasible", "fallback"
+_SOLVED = {"Solved", "AlmostSolved"}
+_INFEASIBLE = {"PrimalInfeasible", "AlmostPrimalInfeasible"}
+_INACTIVE_SLOT = (0.0, 0.0, -1.0)  # n = 0, r = −1: the row reads 0 ≥ −1
+
+
+@dataclass(frozen=True)
+class MpcResult:
+    """One MPC step: the command (first input) and the plan."""
+
+    ax: float  # commanded longitudinal acceleration [m/s²]
+    ay: float  # commanded lateral acceleration [m/s²]
+    status: str  # optimal | infeasible | fallback
+    solve_ms: float  # wall time of the whole step [ms]
+    states: np.ndarray  # (H+1, 4) planned x, y, vx, vy for k = 0…H (row 0: the measured state)
+    inputs: np.ndarray  # (H, 2) planned ax, ay for k = 0…H−1 [m/s²]
+
+
+def limit_to_friction_circle(ax, ay, mu, g: float = GRAVITY):
+    """(ax, ay) [m/s²] scaled down onto the friction circle |a| ≤ μ·g when outside it (eq. 24).
+
+    The actuation limit the loop applies with the TRUE μ before commanding SUMO.
+    """
+    ax, ay, limit = np.asarray(ax, float), np.asarray(ay, float), np.asarray(mu, float) * g
+    norm = np.hypot(ax, ay)
+    scale = np.where(norm > limit, limit / np.where(norm > 0, norm, 1.0), 1.0)
+    return ax * scale, ay * scale
+
+
+def longitudinal_safety_distance(vx, v_obstacle, mu_hat, lsx0: float, g: float = GRAVITY):
+    """LSx = LSx0 + max(dx_min, 0) [m] with dx_min = (vx² − vS²)/(2·μ̂·g) (eqs. 30–31): the gap
+    the ego [vx, m/s] needs to brake to the speed of the vehicle ahead [vS, m/s; a reversing
+    vehicle counts as stopped] at a_xmin = μ̂·g."""
+    vs = np.maximum(v_obstacle, 0.0)
+    dx_min = (np.square(vx) - np.square(vs)) / (2.0 * np.asarray(mu_hat) * g)
+    return lsx0 + np.maximum(dx_min, 0.0)
+
+
+def keep_out_half_planes(ref_xy, ref_vx, obstacle_xy, obstacle_vx, mu_hat, lsx0, lsy):
+    """The keep-out ellipses (eq. 29) linearised at the reference positions.
+
+    ref_xy (H, 2) [m] and ref_vx (H,) [m/s]: the reference trajectory; obstacle_xy (M, H, 2)
+    [m]: each obstacle's predicted centre at the same steps; obstacle_vx (M,) [m/s]. Returns
+    unit normals nx, ny and offsets r, each (M, H), of the half-planes nx·x + ny·y ≥ r tangent
+    to the ellipse at the point where the ray from its centre to the reference crosses it (the
+    first-order expansion of |q| ≥ 1 in q = (x_r/LSx, y_r/LSy)). A reference at the centre
+    itself is taken as straight behind it.
+    """
+    rel = ref_xy[None] - obstacle_xy  # ego relative to obstacle, (M, H, 2)
+    ahead = rel[..., 0] < 0  # the obstacle is ahead of the ego
+    lsx = np.where(
+        ahead, longitudinal_safety_distance(ref_vx[None], obstacle_vx[:, None], mu_hat, lsx0), lsx0
+    )
+    qx, qy = rel[..., 0] / lsx, rel[..., 1] / lsy
+    rho = np.hypot(qx, qy)
+    centre = rho < 1e-9
+    qx, qy, rho = np.where(centre, -1.0, qx), np.where(centre, 0.0, qy), np.where(centre, 1.0, rho)
+    gx, gy = qx / lsx, qy / lsy  # gradient of q̄ᵀq in (x, y): (q̄x/LSx, q̄y/LSy)
+    norm = np.hypot(gx, gy)
+    nx, ny = gx / norm, gy / norm
+    r = rho / norm + nx * obstacle_xy[..., 0] + ny * obstacle_xy[..., 1]
+    return nx, ny, r
+
+
+def _longitudinal_conflicts(state, obstacles, length_m, width_m):
+    """Bumper-to-bumper gaps [m] and closing speeds [m/s] to the vehicles whose lateral extent
+    overlaps the ego's (|Δy| < width); x, y are vehicle centres."""
+    obstacles = np.asarray(obstacles, float).reshape(-1, 4)
+    dx = obstacles[:, 0] - state[0]
+    overlap = np.abs(obstacles[:, 1] - state[1]) < width_m
+    gap = np.abs(dx) - length_m
+    closing = -np.sign(dx) * (obstacles[:, 2] - state[2])
+    return gap[overlap], closing[overlap]
+
+
+def min_gap(state, obstacles, length_m: float, width_m: float) -> float:
+    """Smallest bumper-to-bumper gap [m] between the ego (state x, y, vx, vy) and the vehicles
+    (rows x, y, vx, vy) that overlap it laterally; negative = overlapping, inf = none."""
+    gap, _ = _longitudinal_conflicts(state, obstacles, length_m, width_m)
+    return float(gap.min(initial=np.inf))
+
+
+def min_time_to_collision(state, obstacles, length_m: float, width_m: float) -> float:
+    """Smallest time-to-collision [s] gap/closing speed over the laterally overlapping vehicles
+    that are closing in; inf when none is."""
+    gap, closing = _longitudinal_conflicts(state, obstacles, length_m, width_m)
+    closing_in = closing > 0
+    ttc = np.maximum(gap[closing_in], 0.0) / closing[closing_in]
+    return float(ttc.min(initial=np.inf))
+
+
+class EgoMpc:
+    """The SPEC §8 MPC, built once; :meth:`solve` once per MPC step.
+
+    ``y_bounds`` = (y_min, y_max) [m]: the road edges in the frame of the state's y.
+    """
+
+    def __init__(self, mpc: MpcConfig, dt: float, y_bounds: tuple[float, float]):
+        if not dt > 0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        y_lo, y_hi = y_bounds[0] + mpc.road_lsy_m, y_bounds[1] - mpc.road_lsy_m
+        if not y_lo <= y_hi:
+            raise ValueError(f"road bounds {y_bounds} leave no room for road_lsy_m")
+        self.config, self.dt, self.horizon = mpc, float(dt), mpc.horizon
+        self.problem, self.parameters, variables = _build_problem(mpc, self.dt, (y_lo, y_hi))
+        assert self.problem.is_dcp(dpp=True)
+        self._data = _ClarabelData(self.problem, self.parameters, variables, mpc)
+        self._plan: np.ndarray | None = None  # last planned states (H+1, 4), absolute frame
+
+    def reset(self) -> None:
+        """Forget the previous plan (the next step linearises about constant velocity)."""
+        self._plan = None
+
+    def parameter_values(
+        self, state, mu_hat: float, y_ref: float, v_ref: float, obstacles
+    ) -> dict[str, np.ndarray]:
+        """The value of every Parameter of :attr:`problem` for this step (ego-centred frame):
+        ``x0``, ``mu_g``, ``y_ref``, ``v_ref`` and the half-planes ``nx``, ``ny``, ``r``."""
+        state = np.asarray(state, float)
+        if state.shape != (4,) or not np.isfinite(state).all():
+            raise ValueError(f"state must be 4 finite numbers x, y, vx, vy, got {state}")
+        if not (np.isfinite(mu_hat) and mu_hat > 0):
+            raise ValueError(f"mu_hat must be > 0, got {mu_hat}")
+        origin = np.array([state[0], 0.0])
+        ref = self._reference(state)
+        obstacles = self._nearest(state, obstacles)
+        m, h = self.config.max_obstacles, self.horizon
+        planes = np.empty((3, m, h))
+        planes[:] = np.asarray(_INACTIVE_SLOT)[:, None, None]
+        if len(obstacles):
+            steps = self.dt * np.arange(1, h + 1)
+            predicted = obstacles[:, None, :2] + steps[None, :, None] * obstacles[:, None, 2:]
+            planes[:, : len(obstacles)] = keep_out_half_planes(
+                ref[1:, :2] - origin,
+                ref[1:, 2],
+                predicted - origin,
+                obstacles[:, 2],
+                mu_hat,
+                self.config.lsx0_m,
+                self.config.lsy_m,
+            )
+        return {
+            "x0": state - np.r_[origin, 0.0, 0.0],
+            "mu_g": np.asarray(mu_hat * GRAVITY),
+            "y_ref": np.asarray(float(y_ref)),
+            "v_ref": np.asarray(float(v_ref)),
+            "nx": planes[0],
+            "ny": planes[1],
+            "r": planes[2],
+        }
+
+    def solve(self, state, mu_hat: float, y_ref: float, v_ref: float, obstacles) -> MpcResult:
+        """One MPC step from the measured ego state [x, y, vx, vy] with friction estimate μ̂,
+        lane centre y_ref [m], reference speed v_ref [m/s] and the surrounding vehicles
+        `obstacles` (n, 4): x, y, vx, vy [m, m/s] (those beyond the sensing range, and all but
+        the nearest `max_obstacles`, are ignored). Never raises on a failed solve."""
+        start = time.perf_counter()
+        values = self.parameter_values(state, mu_hat, y_ref, v_ref, obstacles)
+        status, solution = self._data.solve(values)
+        state = np.asarray(state, float)
+        if status == OPTIMAL:
+            states, inputs = solution
+            states = np.vstack([state, states + np.array([state[0], 0.0, 0.0, 0.0])])
+        else:
+            states, inputs = self._braking_plan(state, mu_hat)
+        ax, ay = limit_to_friction_circle(inputs[0, 0], inputs[0, 1], mu_hat)
+        self._plan = states
+        solve_ms = 1e3 * (time.perf_counter() - start)
+        return MpcResult(float(ax), float(ay), status, solve_ms, states, inputs)
+
+    def _reference(self, state: np.ndarray) -> np.ndarray:
+        """Reference states (H+1, 4) to linearise about: the previous plan advanced one step
+        (its last state extrapolated at constant velocity) and moved so that it starts at the
+        measured position, or constant velocity from the measured state."""
+        dt, h = self.dt, self.horizon
+        if self._plan is None:
+            steps = dt * np.arange(h + 1)[:, None]
+            return state + steps * np.r_[state[2:], 0.0, 0.0]
+        plan = self._plan
+        last = plan[-1] + dt * np.r_[plan[-1, 2:], 0.0, 0.0]
+        ref = np.vstack([plan[1:], last])
+        ref[:, :2] += state[:2] - ref[0, :2]
+        return ref
+
+    def _nearest(self, state: np.ndarray, obstacles) -> np.ndarray:
+        """The obstacles (rows x, y, vx, vy) within sensing range, nearest first, at most M."""
+        obstacles = np.asarray(obstacles, float).reshape(-1, 4)
+        if not np.isfinite(obstacles).all():
+            raise ValueError("obstacles must be finite")
+        distance = np.hypot(obstacles[:, 0] - state[0], obstacles[:, 1] - state[1])
+        order = np.argsort(distance, kind="stable")
+        order = order[distance[order] <= self.config.sensing_range_m]
+        return obstacles[order[: self.config.max_obstacles]]
+
+    def _braking_plan(self, state: np.ndarray, mu_hat: float) -> tuple[np.ndarray, np.ndarray]:
+        """The fallback: maximum braking within μ̂ (not below standstill) in lane, the lateral
+        speed damped with the rest of the friction circle; its states (H+1, 4), inputs (H, 2)."""
+        dt, limit = self.dt, mu_hat * GRAVITY
+        states = np.empty((self.horizon + 1, 4))
+        inputs = np.empty((self.horizon, 2))
+        states[0] = state
+        for k in range(self.horizon):
+            x, y, vx, vy = states[k]
+            ax = -min(limit, max(vx, 0.0) / dt)
+            lateral = np.sqrt(max(limit**2 - ax**2, 0.0))
+            ay = float(np.clip(-vy / dt, -lateral, lateral))
+            inputs[k] = ax, ay
+            states[k + 1] = x + vx * dt, y + vy * dt, vx + ax * dt, vy + ay * dt
+        return states, inputs
+
+
+def _build_problem(mpc: MpcConfig, dt: float, y_range: tuple[float, float]):
+    """The cvxpy problem of the module docstring over the predicted states k = 1…H (one
+    variable per state component and input, so that no auxiliary variables appear), its
+    Parameters and its variables by name."""
+    h, m = mpc.horizon, mpc.max_obstacles
+    var = {name: cp.Variable(h, name=name) for name in ("x", "y", "vx", "vy", "ax", "ay")}
+    par = {
+        "x0": cp.Parameter(4, name="x0"),
+        "mu_g": cp.Parameter(nonneg=True, name="mu_g"),  # μ̂·g [m/s²]
+        "y_ref": cp.Parameter(name="y_ref"),
+        "v_ref": cp.Parameter(name="v_ref"),
+        "nx": cp.Parameter((m, h), name="nx"),
+        "ny": cp.Parameter((m, h), name="ny"),
+        "r": cp.Parameter((m, h), name="r"),
+    }
+    x0 = par["x0"]
+
+    def at_previous_step(name: str, i: int):
+        """The value one step earlier: x0's component i, then the predictions 1…H−1."""
+        return cp.hstack([x0[i : i + 1], var[name][:-1]]) if h > 1 else x0[i : i + 1]
+
+    tan_beta = np.tan(mpc.beta_max_rad)
+    x, y, vx, vy, ax, ay = var.values()
+    constraints = [
+        x == at_previous_step("x", 0) + dt * at_previous_step("vx", 2),  # eq. 21
+        y == at_previous_step("y", 1) + dt * at_previous_step("vy", 3),  # eq. 23
+        vx == at_previous_step("vx", 2) + dt * ax,  # eq. 20
+        vy == at_previous_step("vy", 3) + dt * ay,  # eq. 22
+        cp.SOC(par["mu_g"] * np.ones(h), cp.vstack([ax, ay]), axis=0),  # eq. 24
+        vx >= 0,
+        vx <= mpc.vx_max_mps,  # eq. 25
+        vy <= tan_beta * vx,
+        -vy <= tan_beta * vx,  # eq. 27
+        y >= y_range[0],
+        y <= y_range[1],  # eq. 28
+        cp.multiply(par["nx"], x[None, :]) + cp.multiply(par["ny"], y[None, :]) >= par["r"],
+    ]
+
+    def squared_error(v, ref, weight: float):
+        """weight·Σ(v − ref)² less its constant weight·H·ref², expanded so that cvxpy adds no
+        auxiliary variable."""
+        return weight * (cp.sum_squares(v) - 2 * ref * cp.sum(v))
+
+    cost = (
+        squared_error(y, par["y_ref"], mpc.alpha_y)
+        + squared_error(vx, par["v_ref"], mpc.w_v)
+        + mpc.s_ax * cp.sum_squares(ax)
+        + mpc.s_ay * cp.sum_squares(ay)
+    )  # eq. 34
+    return cp.Problem(cp.Minimize(cost), constraints), par, var
+
+
+class _ClarabelData:
+    """cvxpy's canonicalisation of the problem for Clarabel as an affine map from the
+    Parameter values to Clarabel's data, and a persistent Clarabel solver updated with it.
+
+    cvxpy's parametrised cone program holds the map as sparse tensors: ``q`` ((n+1) × (p+1))
+    gives [q; offset] and ``A`` (m·(n+1) × (p+1)) the entries of [A_c | b_c] in column-major
+    order, from the parameter vector [θ; 1] (each Parameter flattened in column-major order at
+    its column). Its constraints read A_c·x + b_c ∈ K; Clarabel's A·x + s = b, s ∈ K, so
+    A = −A_c and b = b_c. P holds only the constant weights.
+    """
+
+    def __init__(self, problem: cp.Problem, parameters: dict, variables: dict, mpc: MpcConfig):
+        for p in parameters.values():
+            p.value = np.zeros(p.shape)
+        data, _, _ = problem.get_problem_data(cp.CLARABEL)
+        prog = data[cp.settings.PARAM_PROB]
+        n = prog.x.size
+        self._columns = {name: prog.param_id_to_col[p.id] for name, p in parameters.items()}
+        self._theta = np.zeros(prog.total_param_size + 1)
+        (constant_column,) = set(prog.param_id_to_col.values()) - set(self._columns.values())
+        self._theta[constant_column] = 1.0
+        self._var_slices = {
+            name: slice(prog.var_id_to_col[v.id], prog.var_id_to_col[v.id] + v.size)
+            for name, v in variables.items()
+        }
+
+        tensor = sp.csr_array(prog.A)
+        m = tensor.shape[0] // (n + 1)
+        entries = np.flatnonzero(np.diff(tensor.indptr))  # rows of the tensor that are used
+        in_a = entries < m * n
+        a_rows, a_cols = entries[in_a] % m, entries[in_a] // m  # column-major: CSC order
+        self._map_a = -tensor[entries[in_a]]
+        self._map_b, self._b_rows = tensor[entries[~in_a]], entries[~in_a] - m * n
+        self._map_q = sp.csr_array(prog.q)[:n]
+        self._b = np.zeros(m)
+        q, a_data, b = self._evaluate({})
+        a = sp.csc_array((a_data, a_rows, np.searchsorted(a_cols, np.arange(n + 1))), (m, n))
+        p_full, *_ = prog.apply_parameters(quad_obj=True)
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.presolve_enable = False  # data updates need the problem as given
+        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = mpc.tol
+        settings.max_iter = mpc.max_iter
+        self._solver = clarabel.DefaultSolver(
+            sp.triu(p_full).tocsc(), q, a, b, dims_to_solver_cones(data["dims"]), settings
+        )
+        self._check_against_cvxpy(prog, parameters, a)
+
+    def _evaluate(self, values: dict[str, np.ndarray]):
+        """Clarabel's q, A values (in the solver's sparsity pattern) and b for these values."""
+        for name, value in values.items():
+            flat = np.ravel(value, order="F")
+            column = self._columns[name]
+            self._theta[column : column + flat.size] = flat
+        self._b[self._b_rows] = self._map_b @ self._theta
+        return self._map_q @ self._theta, self._map_a @ self._theta, self._b.copy()
+
+    def _check_against_cvxpy(self, prog, parameters: dict, a_pattern) -> None:
+        """The map reproduces cvxpy's own data at random values (guards against a change of
+        cvxpy's internal layout)."""
+        rng = np.random.default_rng(0)
+        values = {name: rng.uniform(0.5, 1.5, p.shape) for name, p in parameters.items()}
+        for name, value in values.items():
+            parameters[name].value = value
+        _, q_ref, _, a_ref, b_ref = prog.apply_parameters(quad_obj=True)
+        q, a_data, b = self._evaluate(values)
+        a = a_pattern.copy()
+        a.data = a_data
+        if not (
+            np.allclose(q, q_ref) and np.allclose(b, b_ref) and np.allclose(a.toarray(), -a_ref.toarray())
+        ):
+            raise RuntimeError("cvxpy's parameter-to-data map has an unexpected layout")
+
+    def solve(self, values: dict[str, np.ndarray]):
+        """Status (optimal | infeasible | fallback) and, when optimal, the predicted states
+        (H, 4) in the ego-centred frame and the inputs (H, 2)."""
+        q, a_data, b = self._evaluate(values)
+        self._solver.update(q=q, A=a_data, b=b)
+        solution = self._solver.solve()
+        status = str(solution.status)
+        if status in _INFEASIBLE:
+            return INFEASIBLE, None
+        if status not in _SOLVED:
+            return FALLBACK, None
+        z = np.asarray(solution.x)
+        states = np.column_stack([z[self._var_slices[name]] for name in ("x", "y", "vx", "vy")])
+        inputs = np.column_stack([z[self._var_slices[name]] for name in ("ax", "ay")])
+        return OPTIMAL, (states, inputs)

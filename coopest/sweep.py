@@ -1,0 +1,434 @@
+"""`coopest sweep`: one experiment over a grid of keys and seeds, run by run (docs/sweeps.md).
+
+Points. The `[sweep]` axes (dotted keys, or several keys set together) span a grid, their
+Cartesian product in file order (the last axis varies fastest); every grid point is run once
+per replicate seed of `sweep.seeds` (`scenario.seed` when empty). Point (g, r), with g the grid
+index and r the replicate seed, is the run `p<g>-seed<r>`; its `scenario.seed` is
+
+    SeedSequence(r).spawn(grid points)[g].generate_state(1)[0] & 0x7FFFFFFF
+
+(equivalently ``SeedSequence(r, spawn_key=(g,))``; the top bit is cleared because SUMO's
+``--seed`` is a signed 32-bit integer), or with ``sweep.paired = true`` the same value of
+``SeedSequence(r)`` for every g (common random numbers). A point's seed depends only on (r, g),
+so the results cannot depend on the number or kind of workers, nor on the order runs finish.
+
+Execution. Every point is a fresh Python process (``python -m coopest.sweep FOLDER``, the point's
+resolved experiment on stdin) that runs SUMO in-process and publishes its run folder atomically
+(`coopest.recording.RunFolder`). A point that raises, exceeds `sweep.timeout_s` or whose
+process dies is recorded as failed with its error; the partial folder is removed and the other
+points go on. Locally at most `workers` such processes run at once (threads only wait on them);
+with a Dask scheduler each point is one Dask task that runs the same process on a worker, so
+Dask schedules, and a Dask worker never holds SUMO itself.
+
+Test-only hook: the environment variable ``COOPEST_TEST_CRASH_AT="RUN_ID:MODE[,RUN_ID:MODE]"``
+makes the process of each named point fail once its run folder is being written: MODE `exit`
+kills it with SIGKILL (a dying worker), `raise` raises RuntimeError in the run. It is read only
+by the point processes and has no effect when unset.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import itertools
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+import tomllib
+import traceback
+import uuid
+from collections.abc import Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from coopest import config
+from coopest.errors import BadInput
+
+RUNS_DIR = "runs"
+SWEEP_TABLE = "sweep"  # sweep.parquet and sweep.csv
+SWEEP_CONFIG = "sweep.toml"  # the resolved experiment, [sweep] included
+CRASH_ENV = "COOPEST_TEST_CRASH_AT"
+WALL_COLUMNS = ("wall_s", "real_time_factor")  # the only columns that vary between repeats
+HEAD_COLUMNS = ("run", "point", "replicate", "seed", "status", "error", "run_dir")
+_SEED_MASK = 0x7FFFFFFF
+
+
+@dataclass(frozen=True)
+class Point:
+    """One run of a sweep: grid point `index` with replicate seed `replicate`."""
+
+    index: int
+    replicate: int
+    seed: int
+    run_id: str
+    values: dict[str, Any]  # swept dotted key → value (raw TOML value)
+    experiment: config.Experiment
+
+
+def axis_keys(sweep: config.SweepConfig) -> list[str]:
+    """Every swept dotted key, in grid order (an axis "a,b" gives a and b)."""
+    return [key for axis, _ in sweep.grid for key in axis.split(",")]
+
+
+def point_seed(replicate: int, grid_index: int, paired: bool = False) -> int:
+    """The `scenario.seed` of grid point `grid_index` in replicate `replicate` (module doc)."""
+    seq = np.random.SeedSequence(replicate, spawn_key=() if paired else (grid_index,))
+    return int(seq.generate_state(1)[0]) & _SEED_MASK
+
+
+def expand(exp: config.Experiment) -> list[Point]:
+    """The points of `exp`'s sweep, each a complete experiment checked like `coopest run`'s
+    (BadInput naming the point and key); grid-major, then replicates in `seeds` order."""
+    from coopest.checks import check_experiment
+
+    sweep = exp.sweep
+    replicates = sweep.seeds or (exp.scenario.seed,)
+    if len(set(replicates)) != len(replicates):
+        raise BadInput("sweep.seeds: every seed must be different")
+    axes = [(axis.split(","), values) for axis, values in sweep.grid]
+    combos = list(itertools.product(*(values for _, values in axes)))
+    width = max(3, len(str(len(combos) - 1)))
+    base = config.to_dict(dataclasses.replace(exp, sweep=config.SweepConfig()))
+    points = []
+    for g, combo in enumerate(combos):
+        values: dict[str, Any] = {}
+        for (keys, _), value in zip(axes, combo, strict=True):
+            values.update(zip(keys, value if len(keys) > 1 else (value,), strict=True))
+        for r in replicates:
+            run_id = f"p{g:0{width}d}-seed{r}"
+            seed = point_seed(r, g, sweep.paired)
+            data = copy.deepcopy(base)
+            for key, value in {**values, "scenario.seed": seed}.items():
+                *sections, name = key.split(".")
+                node = data
+                for s in sections:
+                    node = node.setdefault(s, {})
+                node[name] = value
+            try:
+                point_exp = config.from_dict(data)
+                check_experiment(point_exp)
+            except BadInput as exc:
+                raise BadInput(f"sweep point {run_id} ({_describe(values)}): {exc}") from None
+            points.append(Point(g, r, seed, run_id, values, point_exp))
+    return points
+
+
+def _describe(values: dict[str, Any]) -> str:
+    return ", ".join(f"{k}={v!r}" for k, v in values.items()) or "no swept key"
+
+
+# ------------------------------------------------------------------------------ one point
+
+
+def run_point(task: dict[str, Any]) -> dict[str, Any]:
+    """Run one point in a fresh process and wait for it (a local thread or a Dask task).
+
+    `task` holds `run_id`, `runs_dir` (absolute), `toml` (the point's experiment),
+    `timeout_s` (0 = none) and `argv` (recorded in meta.json). Returns `status` (ok or
+    failed), `error` (one line, empty when ok) and `summary` (summary.json, empty when failed).
+    """
+    runs = Path(task["runs_dir"])
+    folder = runs / task["run_id"]
+    timeout = task["timeout_s"] or None
+    stdin = json.dumps({"toml": task["toml"], "argv": task["argv"]})
+    cmd = [sys.executable, "-m", "coopest.sweep", str(folder)]
+    try:
+        proc = subprocess.run(cmd, input=stdin, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        error = f"timed out after {task['timeout_s']:g} s (sweep.timeout_s)"
+    else:
+        if proc.returncode == 0:
+            summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+            return {"status": "ok", "error": "", "summary": summary}
+        error = _process_error(proc)
+    remove_partial(runs, task["run_id"])
+    return {"status": "failed", "error": error, "summary": {}}
+
+
+def _process_error(proc: subprocess.CompletedProcess) -> str:
+    """One line: the point's last stderr line, or how its process died."""
+    if proc.returncode < 0:
+        try:
+            name = signal.Signals(-proc.returncode).name
+        except ValueError:
+            name = f"signal {-proc.returncode}"
+        return f"run process killed by {name}"
+    lines = [line.strip() for line in proc.stderr.splitlines() if line.strip()]
+    last = lines[-1] if lines else "no error message"
+    return f"exit status {proc.returncode}: {last}"
+
+
+def remove_partial(runs: Path, run_id: str | None = None) -> None:
+    """Remove the temporary folders of unfinished runs (of `run_id`, or of every run)."""
+    pattern = f".{run_id}.*" if run_id else ".*"
+    for tmp in runs.glob(pattern):
+        if tmp.is_dir():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _child_main(argv: list[str]) -> int:
+    """Entry of a point's process: the experiment (JSON {toml, argv}) on stdin → run folder."""
+    from coopest.runner import run_experiment
+
+    folder = Path(argv[0])
+    task = json.loads(sys.stdin.read())
+    try:
+        exp = config.from_dict(tomllib.loads(task["toml"]))
+        _arm_test_fault(folder)
+        run_experiment(exp, out=folder, progress=False, argv=task["argv"])
+    except Exception as exc:
+        traceback.print_exc()
+        message = " ".join(str(exc).split())  # one line
+        print(f"{type(exc).__name__}: {message}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _arm_test_fault(folder: Path) -> None:
+    """Test-only (module doc): fail this run once its temporary folder holds a table."""
+    wanted = dict(item.rsplit(":", 1) for item in os.environ.get(CRASH_ENV, "").split(",") if item)
+    mode = wanted.get(folder.name)
+    if mode is None:
+        return
+    if mode not in ("exit", "raise"):
+        raise BadInput(f"{CRASH_ENV}: mode {mode!r} is not exit or raise")
+
+    def fail(signum, frame):
+        raise RuntimeError(f"test fault ({CRASH_ENV})")
+
+    signal.signal(signal.SIGUSR1, fail)
+    main = threading.main_thread().ident
+
+    def watch():
+        while not any(folder.parent.glob(f".{folder.name}.*/vehicles.*")):
+            time.sleep(0.005)
+        if mode == "exit":
+            os.kill(os.getpid(), signal.SIGKILL)
+        signal.pthread_kill(main, signal.SIGUSR1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+# ------------------------------------------------------------------------------ the sweep
+
+
+def default_sweep_folder(exp: config.Experiment) -> Path:
+    """results/<experiment-name>/ (contract)."""
+    from coopest.runner import RESULTS_DIR
+
+    return RESULTS_DIR / exp.scenario.name
+
+
+def _done(points: list[Point], runs: Path) -> set[str]:
+    """Run ids already complete in `runs` (for --resume); BadInput if a folder there was run
+    with a different experiment than its point now has."""
+    done = set()
+    for p in points:
+        folder = runs / p.run_id
+        if not folder.exists():
+            continue
+        try:
+            text = (folder / "config.toml").read_text(encoding="utf-8")
+            same = config.from_dict(tomllib.loads(text)) == p.experiment
+        except (OSError, tomllib.TOMLDecodeError, BadInput):
+            same = False
+        if not same or not (folder / "summary.json").is_file():
+            raise BadInput(
+                f"{folder}: was not run with this experiment's point {p.run_id} "
+                "(grid or keys changed?): choose another --out"
+            )
+        done.add(p.run_id)
+    return done
+
+
+def run_sweep(
+    exp: config.Experiment,
+    out: Path | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    argv: list[str] | None = None,
+) -> tuple[Path, pd.DataFrame]:
+    """Run every point of `exp`'s sweep into `out` (default results/<name>/) and write
+    `sweep.parquet` / `sweep.csv`; returns the folder and the table (one row per point).
+
+    `workers` local processes at once (default: the CPU count), or the Dask cluster at
+    `scheduler` (``tcp://HOST:PORT``). With `resume`, points whose run folder is complete are
+    kept and only failed or missing points run. Bad input raises BadInput before anything is
+    written.
+    """
+    out = Path(out) if out is not None else default_sweep_folder(exp)
+    runs = (out / RUNS_DIR).resolve()
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    if workers < 1:
+        raise BadInput(f"--workers: must be at least 1, got {workers}")
+    points = expand(exp)
+    if not resume and (runs.exists() or (out / f"{SWEEP_TABLE}.parquet").exists()):
+        raise BadInput(f"{out}: holds a sweep already (use --resume, or another --out)")
+    done = _done(points, runs) if resume else set()
+    todo = [p for p in points if p.run_id not in done]
+    submit = _dask_runner(scheduler) if scheduler else _local_runner(workers)
+
+    runs.mkdir(parents=True, exist_ok=True)
+    remove_partial(runs)
+    (out / SWEEP_CONFIG).write_text(config.to_toml(exp), encoding="utf-8")
+    argv = list(argv if argv is not None else sys.argv)
+    tasks = [
+        {
+            "run_id": p.run_id,
+            "runs_dir": str(runs),
+            "toml": config.to_toml(p.experiment),
+            "timeout_s": exp.sweep.timeout_s,
+            "argv": argv,
+        }
+        for p in todo
+    ]
+    results = {
+        p.run_id: {"status": "ok", "error": "", "summary": _read_summary(runs / p.run_id)}
+        for p in points
+        if p.run_id in done
+    }
+    bar = tqdm(total=len(tasks), unit="run", desc=exp.scenario.name, disable=not progress)
+    failed = 0
+    try:
+        with bar:
+            for run_id, result in submit(tasks):
+                results[run_id] = result
+                failed += result["status"] != "ok"
+                bar.set_postfix(failed=failed, refresh=False)
+                bar.update()
+    finally:
+        table = sweep_table(points, results, exp.scenario.name)
+        write_table(table, out)
+    return out, table
+
+
+def _read_summary(folder: Path) -> dict[str, Any]:
+    return json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+
+
+Runner = Callable[[list[dict]], Iterable[tuple[str, dict]]]
+
+
+def _local_runner(workers: int) -> Runner:
+    """At most `workers` point processes at once on this machine."""
+
+    def submit(tasks: list[dict]) -> Iterable[tuple[str, dict]]:
+        with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="sweep") as pool:
+            futures = {pool.submit(run_point, task): task["run_id"] for task in tasks}
+            try:
+                for future in as_completed(futures):
+                    yield futures[future], future.result()
+            finally:
+                for future in futures:
+                    future.cancel()
+
+    return submit
+
+
+def _dask_runner(address: str) -> Runner:
+    """Every point a task on the Dask cluster at `address` (BadInput if it is unreachable)."""
+    from dask.distributed import Client
+    from dask.distributed import as_completed as dask_completed
+
+    try:
+        client = Client(address, timeout="20s", set_as_default=False)
+    except (OSError, ValueError, TypeError) as exc:
+        raise BadInput(f"--scheduler {address}: cannot connect ({exc})") from None
+
+    def submit(tasks: list[dict]) -> Iterable[tuple[str, dict]]:
+        token = uuid.uuid4().hex[:8]
+        with client:
+            futures = {
+                client.submit(run_point, task, key=f"coopest-{task['run_id']}-{token}"): task[
+                    "run_id"
+                ]
+                for task in tasks
+            }
+            try:
+                for future in dask_completed(futures):
+                    try:
+                        result = future.result()
+                    except Exception as exc:  # the Dask worker itself died (KilledWorker) …
+                        message = " ".join(str(exc).split())
+                        result = {"status": "failed", "error": f"{type(exc).__name__}: {message}"}
+                        result["summary"] = {}
+                    yield futures[future], result
+            finally:
+                client.cancel(list(futures))
+
+    return submit
+
+
+# ------------------------------------------------------------------------------ the table
+
+
+def sweep_table(points: list[Point], results: dict[str, dict], experiment: str) -> pd.DataFrame:
+    """One row per finished point, in point order: run, point, the swept keys, replicate,
+    seed, status, error, run_dir, then every summary.json key (missing for failed runs)."""
+    rows = []
+    for p in points:
+        result = results.get(p.run_id)
+        if result is None:
+            continue
+        summary = {k: _number(v) for k, v in result["summary"].items()}
+        rows.append(
+            {
+                "run": p.run_id,
+                "point": p.index,
+                **{k: _cell(v) for k, v in p.values.items()},
+                "replicate": p.replicate,
+                "seed": p.seed,
+                "status": result["status"],
+                "error": result["error"],
+                "run_dir": f"{RUNS_DIR}/{p.run_id}",
+                **{"experiment": experiment},
+                **{k: v for k, v in summary.items() if k != "seed"},
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _number(value: Any) -> Any:
+    """summary.json's null (undefined) and "inf" strings back to floats."""
+    if value is None:
+        return math.nan
+    if isinstance(value, str) and value in ("inf", "-inf"):
+        return float(value)
+    return value
+
+
+def _cell(value: Any) -> Any:
+    """A swept value as a table cell: scalars as they are, arrays and tables as JSON text."""
+    if isinstance(value, list | tuple | dict):
+        return json.dumps(value)
+    return value
+
+
+def write_table(table: pd.DataFrame, out: Path) -> None:
+    """sweep.parquet and sweep.csv, each replaced atomically."""
+    for suffix, write in (
+        ("parquet", lambda df, path: df.to_parquet(path, index=False)),
+        ("csv", lambda df, path: df.to_csv(path, index=False)),
+    ):
+        path = out / f"{SWEEP_TABLE}.{suffix}"
+        tmp = path.with_name(f".{path.name}.tmp")
+        write(table, tmp)
+        os.replace(tmp, path)
+
+
+if __name__ == "__main__":
+    sys.exit(_child_main(sys.argv[1:]))
