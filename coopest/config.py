@@ -388,6 +388,13 @@ class MpcConfig:
         300.0, "vehicles within this distance of the ego are obstacles", "m", gt=0
     )
     max_obstacles: int = param(8, "M, obstacle slots: the nearest M vehicles in range", ge=1)
+    keep_out_slack_m: float = param(
+        0.01,
+        "a plan entering a keep-out by more than this is infeasible (the keep-out rows are "
+        "softened by an exact penalty so that a plan riding the boundary stays solvable)",
+        "m",
+        gt=0,
+    )
     tol: float = param(1e-7, "Clarabel tol_gap_abs, tol_gap_rel and tol_feas", gt=0)
     max_iter: int = param(50, "Clarabel iteration limit (then the fallback)", ge=1)
 

@@ -92,13 +92,25 @@ def sim_time(t: float) -> float:
 
 
 class TableWriter:
-    """Appends column batches to a Parquet file (and optionally a CSV) in row groups."""
+    """Appends column batches to a Parquet file (and optionally a CSV) in row groups.
+
+    A row group is written when `rows_per_group` rows or `batches_per_group` appends are
+    pending, whichever comes first: each pending batch holds Arrow buffers of its own, so a
+    table that gets one row per append (the network table) must not wait for 65536 of them.
+    """
 
     def __init__(
-        self, folder: Path, name: str, schema: pa.Schema, fmt: str, rows_per_group: int = 65536
+        self,
+        folder: Path,
+        name: str,
+        schema: pa.Schema,
+        fmt: str,
+        rows_per_group: int = 65536,
+        batches_per_group: int = 512,
     ):
         self.schema = schema
         self.rows_per_group = rows_per_group
+        self.batches_per_group = batches_per_group
         self._pending: list[pa.RecordBatch] = []
         self._pending_rows = 0
         self._parquet = (
@@ -123,7 +135,10 @@ class TableWriter:
         if batch.num_rows:
             self._pending.append(batch)
             self._pending_rows += batch.num_rows
-        if self._pending_rows >= self.rows_per_group:
+        if (
+            self._pending_rows >= self.rows_per_group
+            or len(self._pending) >= self.batches_per_group
+        ):
             self.flush()
 
     def flush(self) -> None:

@@ -1,7 +1,10 @@
 """Ego adaptive MPC (SPEC §8, paper eqs. 20–35): a point mass driven through its acceleration.
 
-State x = [x, y, vx, vy] [m, m, m/s, m/s], input u = [ax, ay] [m/s²], forward-Euler double
-integrator at Δt (eqs. 20–23). Over the horizon k = 1…H (the states the inputs u_0…u_{H−1}
+State x = [x, y, vx, vy] [m, m, m/s, m/s], input u = [ax, ay] [m/s²], the double integrator
+discretised exactly at Δt for an input held over the step: eqs. 20–23 and the ½·u·Δt² term
+that eqs. 21 and 23 drop. (Without it a plan braking at a_xmin gains ½·a_xmin·Δt² per step on
+the braking distance of eq. 30, so a plan that has reached that distance cannot keep it and
+the next step is infeasible.) Over the horizon k = 1…H (the states the inputs u_0…u_{H−1}
 decide; x_0 is the measured state):
 
     min  Σ α_y·(y_k − y_ref)² + w_v·(vx_k − v_ref)² + u_{k−1}ᵀ·S·u_{k−1}             (eq. 34)
@@ -9,27 +12,40 @@ decide; x_0 is the measured state):
          0 ≤ vx_k ≤ vx_max                                                           (eq. 25)
          |vy_k| ≤ vx_k·tan(β_max)                                                    (eq. 27)
          y_min + LSy_road ≤ y_k ≤ y_max − LSy_road                                   (eq. 28)
-         every obstacle slot j: n_jk·(x_k, y_k) ≥ r_jk                                (eq. 29)
+         every obstacle slot j: nx_jk·x_k + ny_jk·y_k + nv_jk·vx_k + s_j ≥ r_jk,  s_j ≥ 0
+                                                                              (eqs. 29–31)
 
 The last row is the elliptic keep-out (x_r/LSx)² + (y_r/LSy)² ≥ 1 around each surrounding
-vehicle (constant-velocity prediction) linearised about the reference trajectory (the previous
-plan shifted by one step, or constant velocity when there is none): in the coordinates
+vehicle (constant-velocity prediction), with LSx = LSx0 + max(dx_min, 0),
+dx_min = (vx² − vS²)/(2·a_xmin), a_xmin = μ̂·g towards a vehicle ahead (eqs. 30–31) and
+LSx = LSx0 towards one behind. It is linearised about the reference trajectory (the previous
+plan advanced by one step, or constant velocity when there is none): in the coordinates
 q = (x_r/LSx, y_r/LSy) the keep-out is |q| ≥ 1, and its first-order expansion at the reference
-q̄ is q̄ᵀq/|q̄| ≥ 1 — the tangent to the ellipse where the ray to q̄ crosses it. That half-plane
-lies outside the ellipse, so a plan that satisfies it never enters the keep-out. Towards a
-vehicle ahead LSx = LSx0 + max(dx_min, 0) with dx_min = (vx² − vS²)/(2·a_xmin), a_xmin = μ̂·g
-(eqs. 30–31), vx the reference speed at that step; towards a vehicle behind LSx = LSx0.
+is, in (x, y), the tangent to the ellipse where the ray from its centre to the reference
+crosses it — a half-plane outside the ellipse. Because LSx grows with the ego's speed, the
+expansion also has a vx term: a plan faster than its reference pays for the longer braking
+distance (without it, a plan that brakes less than its reference would ride the constraint and
+make the next step infeasible).
+
+The keep-out rows are hard constraints in effect but softened for the solver: the slack s_j is
+charged by an exact penalty far above the rows' multipliers, so it is zero whenever the
+keep-out can be kept, and a plan with s_j > keep_out_slack_m counts as infeasible. (Hard rows
+make the problem degenerate exactly when it matters — braking along the eq. 30 boundary at
+a_xmin, or standing at LSx0 behind a stopped vehicle, where the feasible set is one point — and
+the interior-point method then reports a feasible problem infeasible.)
 
 Every quantity that would divide by a Parameter (LSx, the normals) is computed in numpy: the
 cvxpy problem is built once from Parameters (DPP) and canonicalised once for Clarabel. Each
 step evaluates cvxpy's affine map from the Parameter values to Clarabel's data (P, q, A, b), and
 updates a persistent ``clarabel.DefaultSolver`` in place (same sparsity, symbolic factorisation
-reused; Clarabel is an interior-point method and does not warm-start its iterate). Positions
-are shifted so that the ego is at x = 0 (the along-road coordinate grows without bound).
+reused; Clarabel is an interior-point method and does not warm-start its iterate). The problem
+is posed relative to the ego's position and the references (x − x_ego, y − y_ref, vx − v_ref):
+the along-road coordinate grows without bound, and eq. 34 becomes a plain sum of squares.
 
-A solve that Clarabel reports infeasible gives status ``infeasible``; any other failure
-(iteration limit, numerical error) ``fallback``. Both command maximum braking within μ̂ in
-lane: ax = −min(μ̂·g, vx/Δt), the lateral speed damped with what is left of the circle.
+A solve that Clarabel reports infeasible, or that has to enter a keep-out, gives status
+``infeasible``; any other failure (iteration limit, numerical error) ``fallback``. Both
+command maximum braking within μ̂ in lane: ax = −min(μ̂·g, vx/Δt), the lateral speed damped
+with what is left of the circle.
 """
 
 from __future__ import annotations
@@ -47,9 +63,12 @@ from coopest.config import MpcConfig
 from coopest.physics.wheel import GRAVITY
 
 OPTIMAL, INFEASIBLE, FALLBACK = "optimal", "infeasible", "fallback"
+# Exact-penalty weight of a keep-out violation [1/m], relative to the largest cost weight: above
+# the rows' multipliers (≈ 800 at unit weights while braking along the eq. 30 boundary).
+_KEEP_OUT_PENALTY = 1e4
 _SOLVED = {"Solved", "AlmostSolved"}
 _INFEASIBLE = {"PrimalInfeasible", "AlmostPrimalInfeasible"}
-_INACTIVE_SLOT = (0.0, 0.0, -1.0)  # n = 0, r = −1: the row reads 0 ≥ −1
+_INACTIVE_SLOT = (0.0, 0.0, 0.0, -1.0)  # nx = ny = nv = 0, r = −1: the row reads 0 ≥ −1
 
 
 @dataclass(frozen=True)
@@ -62,6 +81,17 @@ class MpcResult:
     solve_ms: float  # wall time of the whole step [ms]
     states: np.ndarray  # (H+1, 4) planned x, y, vx, vy for k = 0…H (row 0: the measured state)
     inputs: np.ndarray  # (H, 2) planned ax, ay for k = 0…H−1 [m/s²]
+
+
+def advance(state, u, dt: float):
+    """The point-mass model: state [x, y, vx, vy] one step Δt [s] on under the constant
+    acceleration u = [ax, ay] (the exact double integrator; eqs. 20–23 plus ½·u·Δt²)."""
+    x, y, vx, vy = state
+    ax, ay = u
+    half_dt2 = 0.5 * dt**2
+    return np.array(
+        [x + vx * dt + half_dt2 * ax, y + vy * dt + half_dt2 * ay, vx + ax * dt, vy + ay * dt]
+    )
 
 
 def limit_to_friction_circle(ax, ay, mu, g: float = GRAVITY):
@@ -84,30 +114,35 @@ def longitudinal_safety_distance(vx, v_obstacle, mu_hat, lsx0: float, g: float =
     return lsx0 + np.maximum(dx_min, 0.0)
 
 
-def keep_out_half_planes(ref_xy, ref_vx, obstacle_xy, obstacle_vx, mu_hat, lsx0, lsy):
-    """The keep-out ellipses (eq. 29) linearised at the reference positions.
+def keep_out_half_planes(ref_states, obstacle_xy, obstacle_vx, mu_hat, lsx0: float, lsy: float):
+    """The keep-out ellipses (eqs. 29–31) linearised at the reference states.
 
-    ref_xy (H, 2) [m] and ref_vx (H,) [m/s]: the reference trajectory; obstacle_xy (M, H, 2)
-    [m]: each obstacle's predicted centre at the same steps; obstacle_vx (M,) [m/s]. Returns
-    unit normals nx, ny and offsets r, each (M, H), of the half-planes nx·x + ny·y ≥ r tangent
-    to the ellipse at the point where the ray from its centre to the reference crosses it (the
-    first-order expansion of |q| ≥ 1 in q = (x_r/LSx, y_r/LSy)). A reference at the centre
-    itself is taken as straight behind it.
+    ref_states (H, 4): the reference x, y, vx, vy [m, m/s] at steps k = 1…H; obstacle_xy
+    (M, H, 2) [m]: each obstacle's predicted centre at the same steps; obstacle_vx (M,) [m/s].
+    In q = (x_r/LSx(vx), y_r/LSy) the keep-out is |q| ≥ 1; its first-order expansion at the
+    reference, scaled to a unit normal in (x, y), is returned as nx, ny, nv, r, each (M, H), of
+    the constraints nx·x + ny·y + nv·vx ≥ r. In (x, y) this is the tangent to the ellipse where
+    the ray from its centre to the reference crosses it (so the half-plane lies outside the
+    ellipse); nv ≤ 0 charges a faster plan for the longer braking distance LSx(vx) it needs
+    towards a vehicle ahead. A reference at the centre itself is taken as straight behind it.
     """
-    rel = ref_xy[None] - obstacle_xy  # ego relative to obstacle, (M, H, 2)
+    rel = ref_states[None, :, :2] - obstacle_xy  # ego relative to obstacle, (M, H, 2)
+    vx = ref_states[None, :, 2]
     ahead = rel[..., 0] < 0  # the obstacle is ahead of the ego
     lsx = np.where(
-        ahead, longitudinal_safety_distance(ref_vx[None], obstacle_vx[:, None], mu_hat, lsx0), lsx0
+        ahead, longitudinal_safety_distance(vx, obstacle_vx[:, None], mu_hat, lsx0), lsx0
     )
+    dlsx_dvx = np.where(lsx > lsx0, vx / (mu_hat * GRAVITY), 0.0)
     qx, qy = rel[..., 0] / lsx, rel[..., 1] / lsy
     rho = np.hypot(qx, qy)
     centre = rho < 1e-9
     qx, qy, rho = np.where(centre, -1.0, qx), np.where(centre, 0.0, qy), np.where(centre, 1.0, rho)
-    gx, gy = qx / lsx, qy / lsy  # gradient of q̄ᵀq in (x, y): (q̄x/LSx, q̄y/LSy)
+    gx, gy = qx / (rho * lsx), qy / (rho * lsy)  # ∂|q|/∂(x, y, vx) at the reference
+    gv = -qx * qx * dlsx_dvx / (rho * lsx)
     norm = np.hypot(gx, gy)
-    nx, ny = gx / norm, gy / norm
-    r = rho / norm + nx * obstacle_xy[..., 0] + ny * obstacle_xy[..., 1]
-    return nx, ny, r
+    nx, ny, nv = gx / norm, gy / norm, gv / norm
+    r = 1.0 / norm + nx * obstacle_xy[..., 0] + ny * obstacle_xy[..., 1] + nv * vx
+    return nx, ny, nv, r
 
 
 def _longitudinal_conflicts(state, obstacles, length_m, width_m):
@@ -162,39 +197,36 @@ class EgoMpc:
     def parameter_values(
         self, state, mu_hat: float, y_ref: float, v_ref: float, obstacles
     ) -> dict[str, np.ndarray]:
-        """The value of every Parameter of :attr:`problem` for this step (ego-centred frame):
-        ``x0``, ``mu_g``, ``y_ref``, ``v_ref`` and the half-planes ``nx``, ``ny``, ``r``."""
+        """The value of every Parameter of :attr:`problem` for this step: ``x0`` (the state in
+        the problem's frame, see :func:`_build_problem`), ``mu_g``, ``y_ref``, ``v_ref`` and the
+        keep-out rows ``nx``, ``ny``, ``nv``, ``r``."""
         state = np.asarray(state, float)
         if state.shape != (4,) or not np.isfinite(state).all():
             raise ValueError(f"state must be 4 finite numbers x, y, vx, vy, got {state}")
         if not (np.isfinite(mu_hat) and mu_hat > 0):
             raise ValueError(f"mu_hat must be > 0, got {mu_hat}")
-        origin = np.array([state[0], 0.0])
-        ref = self._reference(state)
-        obstacles = self._nearest(state, obstacles)
+        ego_x = np.array([state[0], 0.0, 0.0, 0.0])
+        ref = self._reference(state) - ego_x
+        obstacles = self._nearest(state, obstacles) - ego_x
         m, h = self.config.max_obstacles, self.horizon
-        planes = np.empty((3, m, h))
-        planes[:] = np.asarray(_INACTIVE_SLOT)[:, None, None]
+        rows = np.empty((4, m, h))
+        rows[:] = np.asarray(_INACTIVE_SLOT)[:, None, None]
         if len(obstacles):
             steps = self.dt * np.arange(1, h + 1)
             predicted = obstacles[:, None, :2] + steps[None, :, None] * obstacles[:, None, 2:]
-            planes[:, : len(obstacles)] = keep_out_half_planes(
-                ref[1:, :2] - origin,
-                ref[1:, 2],
-                predicted - origin,
-                obstacles[:, 2],
-                mu_hat,
-                self.config.lsx0_m,
-                self.config.lsy_m,
+            nx, ny, nv, r = keep_out_half_planes(
+                ref[1:], predicted, obstacles[:, 2], mu_hat, self.config.lsx0_m, self.config.lsy_m
             )
+            rows[:, : len(obstacles)] = nx, ny, nv, r - ny * y_ref - nv * v_ref  # in δy, δvx
         return {
-            "x0": state - np.r_[origin, 0.0, 0.0],
+            "x0": state - np.array([state[0], y_ref, v_ref, 0.0]),
             "mu_g": np.asarray(mu_hat * GRAVITY),
             "y_ref": np.asarray(float(y_ref)),
             "v_ref": np.asarray(float(v_ref)),
-            "nx": planes[0],
-            "ny": planes[1],
-            "r": planes[2],
+            "nx": rows[0],
+            "ny": rows[1],
+            "nv": rows[2],
+            "r": rows[3],
         }
 
     def solve(self, state, mu_hat: float, y_ref: float, v_ref: float, obstacles) -> MpcResult:
@@ -208,7 +240,7 @@ class EgoMpc:
         state = np.asarray(state, float)
         if status == OPTIMAL:
             states, inputs = solution
-            states = np.vstack([state, states + np.array([state[0], 0.0, 0.0, 0.0])])
+            states = np.vstack([state, states + np.array([state[0], y_ref, v_ref, 0.0])])
         else:
             states, inputs = self._braking_plan(state, mu_hat)
         ax, ay = limit_to_friction_circle(inputs[0, 0], inputs[0, 1], mu_hat)
@@ -248,64 +280,71 @@ class EgoMpc:
         inputs = np.empty((self.horizon, 2))
         states[0] = state
         for k in range(self.horizon):
-            x, y, vx, vy = states[k]
+            vx, vy = states[k, 2:]
             ax = -min(limit, max(vx, 0.0) / dt)
             lateral = np.sqrt(max(limit**2 - ax**2, 0.0))
             ay = float(np.clip(-vy / dt, -lateral, lateral))
             inputs[k] = ax, ay
-            states[k + 1] = x + vx * dt, y + vy * dt, vx + ax * dt, vy + ay * dt
+            states[k + 1] = advance(states[k], inputs[k], dt)
         return states, inputs
 
 
 def _build_problem(mpc: MpcConfig, dt: float, y_range: tuple[float, float]):
-    """The cvxpy problem of the module docstring over the predicted states k = 1…H (one
-    variable per state component and input, so that no auxiliary variables appear), its
-    Parameters and its variables by name."""
+    """The cvxpy problem of the module docstring, its Parameters and its variables by name.
+
+    It is posed over the predicted states k = 1…H in deviations from the reference — x from the
+    ego's measured position, δy = y − y_ref, δvx = vx − v_ref — so that eq. 34 is a plain sum of
+    squares of variables (no auxiliary variables, a cost of natural scale for the solver's
+    relative tolerances); the keep-out offsets r are given in the same frame.
+    """
     h, m = mpc.horizon, mpc.max_obstacles
-    var = {name: cp.Variable(h, name=name) for name in ("x", "y", "vx", "vy", "ax", "ay")}
+    var = {name: cp.Variable(h, name=name) for name in ("x", "dy", "dvx", "vy", "ax", "ay")}
+    var["slack"] = cp.Variable(m, name="slack")  # each obstacle's largest keep-out violation [m]
     par = {
-        "x0": cp.Parameter(4, name="x0"),
+        "x0": cp.Parameter(4, name="x0"),  # measured state: 0, δy, δvx, vy
         "mu_g": cp.Parameter(nonneg=True, name="mu_g"),  # μ̂·g [m/s²]
         "y_ref": cp.Parameter(name="y_ref"),
         "v_ref": cp.Parameter(name="v_ref"),
         "nx": cp.Parameter((m, h), name="nx"),
         "ny": cp.Parameter((m, h), name="ny"),
+        "nv": cp.Parameter((m, h), name="nv"),
         "r": cp.Parameter((m, h), name="r"),
     }
-    x0 = par["x0"]
+    x0, y_ref, v_ref = par["x0"], par["y_ref"], par["v_ref"]
 
     def at_previous_step(name: str, i: int):
         """The value one step earlier: x0's component i, then the predictions 1…H−1."""
         return cp.hstack([x0[i : i + 1], var[name][:-1]]) if h > 1 else x0[i : i + 1]
 
-    tan_beta = np.tan(mpc.beta_max_rad)
-    x, y, vx, vy, ax, ay = var.values()
+    tan_beta, half_dt2 = np.tan(mpc.beta_max_rad), 0.5 * dt**2
+    x, dy, dvx, vy, ax, ay, slack = var.values()
+    vx = dvx + v_ref
     constraints = [
-        x == at_previous_step("x", 0) + dt * at_previous_step("vx", 2),  # eq. 21
-        y == at_previous_step("y", 1) + dt * at_previous_step("vy", 3),  # eq. 23
-        vx == at_previous_step("vx", 2) + dt * ax,  # eq. 20
+        x == at_previous_step("x", 0) + dt * (at_previous_step("dvx", 2) + v_ref) + half_dt2 * ax,
+        dy == at_previous_step("dy", 1) + dt * at_previous_step("vy", 3) + half_dt2 * ay,
+        dvx == at_previous_step("dvx", 2) + dt * ax,  # eq. 20
         vy == at_previous_step("vy", 3) + dt * ay,  # eq. 22
         cp.SOC(par["mu_g"] * np.ones(h), cp.vstack([ax, ay]), axis=0),  # eq. 24
         vx >= 0,
         vx <= mpc.vx_max_mps,  # eq. 25
         vy <= tan_beta * vx,
         -vy <= tan_beta * vx,  # eq. 27
-        y >= y_range[0],
-        y <= y_range[1],  # eq. 28
-        cp.multiply(par["nx"], x[None, :]) + cp.multiply(par["ny"], y[None, :]) >= par["r"],
+        dy + y_ref >= y_range[0],
+        dy + y_ref <= y_range[1],  # eq. 28
+        cp.multiply(par["nx"], x[None, :])
+        + cp.multiply(par["ny"], dy[None, :])
+        + cp.multiply(par["nv"], dvx[None, :])
+        + slack[:, None]
+        >= par["r"],  # eqs. 29–31, linearised
+        slack >= 0,
     ]
-
-    def squared_error(v, ref, weight: float):
-        """weight·Σ(v − ref)² less its constant weight·H·ref², expanded so that cvxpy adds no
-        auxiliary variable."""
-        return weight * (cp.sum_squares(v) - 2 * ref * cp.sum(v))
-
     cost = (
-        squared_error(y, par["y_ref"], mpc.alpha_y)
-        + squared_error(vx, par["v_ref"], mpc.w_v)
+        mpc.alpha_y * cp.sum_squares(dy)
+        + mpc.w_v * cp.sum_squares(dvx)
         + mpc.s_ax * cp.sum_squares(ax)
         + mpc.s_ay * cp.sum_squares(ay)
-    )  # eq. 34
+        + _KEEP_OUT_PENALTY * max(mpc.alpha_y, mpc.w_v, mpc.s_ax, mpc.s_ay) * cp.sum(slack)
+    )  # eq. 34 and the penalty of the softened keep-out
     return cp.Problem(cp.Minimize(cost), constraints), par, var
 
 
@@ -344,6 +383,7 @@ class _ClarabelData:
         self._map_b, self._b_rows = tensor[entries[~in_a]], entries[~in_a] - m * n
         self._map_q = sp.csr_array(prog.q)[:n]
         self._b = np.zeros(m)
+        self._keep_out_slack = mpc.keep_out_slack_m
         q, a_data, b = self._evaluate({})
         a = sp.csc_array((a_data, a_rows, np.searchsorted(a_cols, np.arange(n + 1))), (m, n))
         p_full, *_ = prog.apply_parameters(quad_obj=True)
@@ -378,13 +418,15 @@ class _ClarabelData:
         a = a_pattern.copy()
         a.data = a_data
         if not (
-            np.allclose(q, q_ref) and np.allclose(b, b_ref) and np.allclose(a.toarray(), -a_ref.toarray())
+            np.allclose(q, q_ref)
+            and np.allclose(b, b_ref)
+            and np.allclose(a.toarray(), -a_ref.toarray())
         ):
             raise RuntimeError("cvxpy's parameter-to-data map has an unexpected layout")
 
     def solve(self, values: dict[str, np.ndarray]):
         """Status (optimal | infeasible | fallback) and, when optimal, the predicted states
-        (H, 4) in the ego-centred frame and the inputs (H, 2)."""
+        (H, 4) in the problem's frame and the inputs (H, 2)."""
         q, a_data, b = self._evaluate(values)
         self._solver.update(q=q, A=a_data, b=b)
         solution = self._solver.solve()
@@ -394,6 +436,8 @@ class _ClarabelData:
         if status not in _SOLVED:
             return FALLBACK, None
         z = np.asarray(solution.x)
-        states = np.column_stack([z[self._var_slices[name]] for name in ("x", "y", "vx", "vy")])
+        if z[self._var_slices["slack"]].max() > self._keep_out_slack:
+            return INFEASIBLE, None
+        states = np.column_stack([z[self._var_slices[name]] for name in ("x", "dy", "dvx", "vy")])
         inputs = np.column_stack([z[self._var_slices[name]] for name in ("ax", "ay")])
         return OPTIMAL, (states, inputs)

@@ -63,3 +63,17 @@ def test_run_folder_appears_only_when_published(tmp_path):
         folder.publish()
     assert (dest / "network.parquet").is_file()
     assert pd.read_parquet(dest / "network.parquet").empty
+
+
+def test_one_row_appends_are_flushed_in_bounded_groups(tmp_path):
+    """Memory must not grow with duration: one-row appends are written every 512 batches."""
+    import pyarrow.parquet as pq
+
+    w = TableWriter(tmp_path, "network", NETWORK_SCHEMA, "parquet")
+    row = {f.name: 1 for f in NETWORK_SCHEMA}
+    for _ in range(1100):
+        w.append(row)
+        assert len(w._pending) < 512
+    w.close()
+    meta = pq.ParquetFile(tmp_path / "network.parquet").metadata
+    assert meta.num_rows == 1100 and meta.num_row_groups == 3

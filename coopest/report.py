@@ -1,0 +1,737 @@
+"""`coopest report DIR`: PNG figures and a report.md for a run folder or a sweep folder.
+
+The only module that imports matplotlib (Agg backend: files only, no display). Metrics follow
+SPEC §10 and are computed from the recorded tables, so they are sampled at the recording
+interval `record.interval_s` (the summary's Je and RMSE are integrated every SUMO step):
+
+- Je_i(t) = ∫₀ᵗ |θ̂_i − θ*_i| dt (paper eq. 36) as a left Riemann sum over the recorded rows;
+- time to within 10 %: each connected vehicle's record is cut into stretches of constant μ_true
+  (a stretch starts with the vehicle's first row and at every friction change under it); for
+  every stretch that starts with |μ̂ − μ_true| > 10 % μ_true, the time from its start to the
+  first row within 10 % (a stretch that ends first counts as not converged);
+- contraction per round: the median over beacon rounds of the ratio of successive consensus
+  disagreements (network table), the empirical ρ of SPEC §10 (a `paper` window restart is a
+  jump up, outvoted by the contracting rounds of the window);
+- error by surface: RMSE of μ̂ over the rows on each distinct μ_true.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import tomllib
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from coopest.errors import BadInput
+
+TOLERANCE = 0.10  # relative band of "converged" (SPEC §10: time to within 10 %)
+MAX_AGENTS_SHOWN = 10  # vehicles drawn in the per-agent figure (paper Fig. 4)
+BANKS = (("local", "local (LSPI)"), ("coop", "cooperative"))
+DPI = 110
+MIN_SURFACE_SHARE = 0.01  # surfaces with fewer of the rows (junction lanes) get no panel
+
+
+# ============================================================================ metrics
+
+
+def _natural_key(name: str) -> list:
+    return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", str(name))]
+
+
+def estimated_rows(vehicles: pd.DataFrame) -> pd.DataFrame:
+    """The rows of vehicles that estimate (connected and ego), sorted by vehicle and time."""
+    rows = vehicles[vehicles["theta_local"].notna()].copy()
+    rows["vehicle"] = rows["vehicle"].astype(str)
+    return rows.sort_values(["vehicle", "t"], kind="stable").reset_index(drop=True)
+
+
+def je_curves(rows: pd.DataFrame, interval_s: float) -> pd.DataFrame:
+    """Je(t) per vehicle and bank: columns t, vehicle, je_local, je_coop [s] (paper eq. 36)."""
+    out = rows[["t", "vehicle"]].copy()
+    for bank, _ in BANKS:
+        err = (rows[f"theta_{bank}"] - rows["theta_true"]).abs() * interval_s
+        out[f"je_{bank}"] = err.groupby(rows["vehicle"]).cumsum()
+    return out
+
+
+def fleet_je(rows: pd.DataFrame, interval_s: float) -> pd.DataFrame:
+    """∫ mean_i |θ̂_i − θ*_i| dt over the vehicles present at each recorded time [s]."""
+    frame = pd.DataFrame({"t": rows["t"]})
+    for bank, _ in BANKS:
+        frame[bank] = (rows[f"theta_{bank}"] - rows["theta_true"]).abs()
+    mean = frame.groupby("t").mean().sort_index()
+    return (mean * interval_s).cumsum()
+
+
+def convergence_times(rows: pd.DataFrame, tolerance: float = TOLERANCE) -> pd.DataFrame:
+    """One row per stretch of constant μ_true that starts outside the band (module doc):
+    vehicle, start [s], mu_true, and t_local, t_coop [s] to within `tolerance` (NaN: never)."""
+    if rows.empty:
+        return pd.DataFrame(columns=["vehicle", "start", "mu_true", "t_local", "t_coop"])
+    mu = rows["mu_true"].to_numpy()
+    new_vehicle = rows["vehicle"].ne(rows["vehicle"].shift()).to_numpy()
+    changed = np.abs(np.diff(mu, prepend=np.nan)) > 1e-9
+    stretch = np.cumsum(new_vehicle | changed | np.isnan(np.diff(mu, prepend=np.nan)))
+    frame = pd.DataFrame({"stretch": stretch, "vehicle": rows["vehicle"], "t": rows["t"]})
+    frame["mu_true"] = mu
+    for bank, _ in BANKS:
+        frame[f"in_{bank}"] = (rows[f"mu_{bank}"] - mu).abs() <= tolerance * mu
+    groups = frame.groupby("stretch", sort=True)
+    start = groups["t"].first()
+    out = pd.DataFrame(
+        {
+            "vehicle": groups["vehicle"].first(),
+            "start": start,
+            "mu_true": groups["mu_true"].first(),
+        }
+    )
+    for bank, _ in BANKS:
+        hit_t = frame["t"].where(frame[f"in_{bank}"])
+        out[f"t_{bank}"] = hit_t.groupby(frame["stretch"]).min() - start
+        out[f"starts_in_{bank}"] = groups[f"in_{bank}"].first()
+    starts_off = ~(out["starts_in_local"] & out["starts_in_coop"])
+    out = out[starts_off].drop(columns=["starts_in_local", "starts_in_coop"])
+    return out.reset_index(drop=True)
+
+
+def error_by_surface(rows: pd.DataFrame) -> pd.DataFrame:
+    """RMSE of μ̂ (local, coop) and the row count on each distinct μ_true (index)."""
+    if rows.empty:
+        return pd.DataFrame(columns=["rows", "rmse_local", "rmse_coop"])
+    mu = rows["mu_true"].round(3)
+    frame = pd.DataFrame({"mu_true": mu})
+    for bank, _ in BANKS:
+        frame[bank] = (rows[f"mu_{bank}"] - rows["mu_true"]) ** 2
+    groups = frame.groupby("mu_true")
+    out = pd.DataFrame({"rows": groups.size()})
+    for bank, _ in BANKS:
+        out[f"rmse_{bank}"] = np.sqrt(groups[bank].mean())
+    return out
+
+
+def contraction(network: pd.DataFrame, floor: float = 1e-9) -> float:
+    """Median ratio of successive consensus disagreements over the beacon rounds (module doc)."""
+    d = network["disagreement"].to_numpy(dtype=float)
+    if len(d) < 2:
+        return math.nan
+    prev, cur = d[:-1], d[1:]
+    ok = (prev > floor) & np.isfinite(cur)
+    return float(np.median(cur[ok] / prev[ok])) if ok.any() else math.nan
+
+
+def _read_toml(path: Path) -> dict:
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError):
+        return {}
+
+
+def _read_table(folder: Path, name: str) -> pd.DataFrame | None:
+    """A run table from its Parquet (or CSV) file, None when the run has none."""
+    for suffix, read in (("parquet", pd.read_parquet), ("csv", pd.read_csv)):
+        path = folder / f"{name}.{suffix}"
+        if path.is_file():
+            return read(path)
+    return None
+
+
+class Run:
+    """A run folder's tables and metrics (tables that the run did not write are None)."""
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder)
+        self.summary = json.loads((self.folder / "summary.json").read_text(encoding="utf-8"))
+        self.config = _read_toml(self.folder / "config.toml")
+        self.interval_s = float(self.config.get("record", {}).get("interval_s", 1.0))
+        self.vehicles = _read_table(self.folder, "vehicles")
+        self.network = _read_table(self.folder, "network")
+        self.ego = _read_table(self.folder, "ego")
+        empty = pd.DataFrame(columns=["t", "vehicle", "theta_local", "theta_true"])
+        self.rows = estimated_rows(self.vehicles if self.vehicles is not None else empty)
+
+    def metrics(self) -> dict[str, float]:
+        """Flat report metrics of this run (module doc)."""
+        conv = convergence_times(self.rows) if not self.rows.empty else None
+        out: dict[str, float] = {}
+        for bank, _ in BANKS:
+            times = conv[f"t_{bank}"] if conv is not None else pd.Series(dtype=float)
+            out[f"t10_{bank}_s"] = float(times.mean()) if times.notna().any() else math.nan
+            out[f"converged_{bank}"] = float(times.notna().mean()) if len(times) else math.nan
+        out["stretches"] = float(len(conv)) if conv is not None else 0.0
+        net = self.network
+        has_net = net is not None and not net.empty
+        out["mean_degree"] = float(net["mean_degree"].mean()) if has_net else math.nan
+        out["components_mean"] = float(net["components"].mean()) if has_net else math.nan
+        out["contraction"] = contraction(net) if has_net else math.nan
+        if has_net:
+            sent = net["delivered"] + net["dropped"]
+            out["delivered_share"] = float(net["delivered"].sum() / max(sent.sum(), 1))
+        return out
+
+
+# ============================================================================ figures
+
+
+def _save(fig: plt.Figure, path: Path, rect: tuple[float, ...] = (0, 0, 1, 1)) -> str:
+    fig.tight_layout(rect=rect)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path.name
+
+
+def _no_data(ax: plt.Axes, text: str = "no data") -> None:
+    ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes)
+
+
+def _agents(rows: pd.DataFrame, count: int) -> list[str]:
+    """The vehicles with the longest records; ties: those that saw more surfaces, then by id."""
+    if rows.empty:
+        return []
+    stats = rows.groupby("vehicle").agg(n=("t", "size"), surfaces=("mu_true", "nunique"))
+    stats["key"] = [_natural_key(v) for v in stats.index]
+    ranked = sorted(stats.itertuples(), key=lambda s: (-s.surfaces, -s.n, s.key))
+    return [s.Index for s in ranked[:count]]
+
+
+def fig_estimates(run: Run, path: Path) -> str:
+    """Paper Fig. 4: every shown agent's local and cooperative θ̂ against its truth θ*."""
+    rows = run.rows
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    shown = _agents(rows, MAX_AGENTS_SHOWN)
+    for ax, (bank, label) in zip(axes, BANKS, strict=True):
+        if not shown:
+            _no_data(ax)
+        for i, v in enumerate(shown):
+            r = rows[rows["vehicle"] == v]
+            color = f"C{i % 10}"
+            ax.plot(r["t"], r[f"theta_{bank}"], color=color, lw=1.0, label=v)
+            ax.plot(r["t"], r["theta_true"], color=color, lw=0.8, ls=":")
+        ax.set_title(f"{label} estimate per agent (dotted: truth θ*)")
+        ax.set_xlabel("time t [s]")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("road factor θ̂ = μs/μ̂_max [-]")
+    if shown:
+        axes[1].legend(fontsize=7, ncol=2, title="vehicle", title_fontsize=7, loc="best")
+    return _save(fig, path)
+
+
+def fig_agent(run: Run, path: Path) -> tuple[str, str | None]:
+    """Paper Fig. 5a: one agent's local and cooperative θ̂, the fleet average of the local
+    estimates, and the truth. Returns the file name and the agent."""
+    rows = run.rows
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    agent = (_agents(rows, 1) or [None])[0]
+    if agent is None:
+        _no_data(ax)
+    else:
+        r = rows[rows["vehicle"] == agent]
+        avg = rows.groupby("t")["theta_local"].mean()
+        ax.plot(r["t"], r["theta_local"], "--", color="C0", lw=1.2, label="local (LSPI) θ̂")
+        ax.plot(r["t"], r["theta_coop"], "-", color="C3", lw=1.5, label="cooperative θ̂")
+        ax.plot(
+            avg.index, avg.to_numpy(), "-", color="C2", lw=1.2, label="fleet average of local θ̂"
+        )
+        ax.plot(r["t"], r["theta_true"], "-", color="C4", lw=1.5, label="truth θ*")
+        ax.set_title(f"agent {agent}: local vs cooperative vs fleet average")
+        ax.legend(fontsize=8)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("road factor θ [-]")
+    ax.grid(alpha=0.3)
+    return _save(fig, path), agent
+
+
+def fig_je(run: Run, agent: str | None, path: Path) -> str:
+    """Paper Fig. 5b: Je(t) of the agent and of the fleet, local vs cooperative."""
+    rows = run.rows
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.0))
+    if agent is None:
+        for ax in axes:
+            _no_data(ax)
+    else:
+        je = je_curves(rows[rows["vehicle"] == agent], run.interval_s)
+        fleet = fleet_je(rows, run.interval_s)
+        for ax, frame, title in (
+            (axes[0], je.set_index("t").rename(columns=lambda c: c.removeprefix("je_")), agent),
+            (axes[1], fleet, "fleet: ∫ mean_i |θ̂_i − θ*_i| dt"),
+        ):
+            for (bank, label), style in zip(BANKS, ("--", "-"), strict=True):
+                ax.plot(frame.index, frame[bank], style, lw=1.5, label=label)
+            ax.set_title(f"Je(t) = ∫|θ̂ − θ*| dt — {title}")
+            ax.legend(fontsize=8)
+    for ax in axes:
+        ax.set_xlabel("time t [s]")
+        ax.set_ylabel("accumulated error Je [s]")
+        ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def fig_network(run: Run, path: Path) -> str:
+    """Network statistics per beacon round (SPEC §6, §10)."""
+    net = run.network
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
+    (a, b), (c, d) = axes
+    if net is None or net.empty:
+        for ax in axes.flat:
+            _no_data(ax)
+    else:
+        t = net["t"]
+        a.plot(t, net["vehicles"], label="connected vehicles")
+        a.plot(t, net["components"], label="connected components")
+        a.set_ylabel("count [-]")
+        a.legend(fontsize=8)
+        b.plot(t, net["mean_degree"], label="mean degree")
+        if "min_degree" in net:
+            b.plot(t, net["min_degree"], label="min degree", alpha=0.7)
+        b.set_ylabel("neighbours [-]")
+        b.legend(fontsize=8)
+        sent = (net["delivered"] + net["dropped"]).replace(0, np.nan)
+        c.plot(t, net["links_in_range"], label="links in range")
+        c.plot(t, net["delivered"], label="delivered")
+        c.set_ylabel("directed links [-]")
+        ax2 = c.twinx()
+        ax2.plot(t, net["delivered"] / sent, color="C3", lw=0.8, label="delivered share")
+        ax2.set_ylabel("delivered share [-]", color="C3")
+        ax2.set_ylim(0, 1.05)
+        c.legend(fontsize=8, loc="lower left")
+        positive = net["disagreement"].where(net["disagreement"] > 0)
+        d.semilogy(t, positive)
+        d.set_ylabel("disagreement max|θ_i − mean θ| [-]")
+    for ax in axes[1]:
+        ax.set_xlabel("time t [s]")
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def fig_ego(run: Run, path: Path) -> str:
+    """The ego: trajectory, gap and TTC, μ̂ against μ_true, speed and commands."""
+    ego = run.ego
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5))
+    (a, b), (c, d) = axes
+    a.plot(ego["x"], ego["y"], lw=1.2)
+    hit = ego[ego["collision"].astype(bool)]
+    if not hit.empty:
+        a.plot(hit["x"], hit["y"], "rx", label="collision")
+        a.legend(fontsize=8)
+    a.set_xlabel("x [m]")
+    a.set_ylabel("y [m]")
+    a.set_title("ego trajectory")
+    b.plot(ego["t"], ego["min_gap"], label="min gap [m]")
+    ttc = ego["ttc"].where(np.isfinite(ego["ttc"]))
+    b.plot(ego["t"], ttc, label="time to collision [s]")
+    b.set_xlabel("time t [s]")
+    b.set_ylabel("gap [m] / TTC [s]")
+    b.legend(fontsize=8)
+    sources = ", ".join(sorted(set(ego["mu_source"].astype(str))))
+    c.plot(ego["t"], ego["mu_hat"], label=f"μ̂ used by the MPC ({sources})")
+    c.plot(ego["t"], ego["mu_true"], label="μ_true under the ego")
+    c.set_xlabel("time t [s]")
+    c.set_ylabel("peak friction μ [-]")
+    c.legend(fontsize=8)
+    d.plot(ego["t"], ego["vx"], color="C0", label="vx [m/s]")
+    d.set_xlabel("time t [s]")
+    d.set_ylabel("speed vx [m/s]")
+    d2 = d.twinx()
+    d2.plot(ego["t"], ego["ax_cmd"], color="C1", lw=0.8, label="ax commanded")
+    d2.plot(ego["t"], ego["ax"], color="C2", lw=0.8, label="ax applied")
+    d2.set_ylabel("longitudinal accel [m/s²]")
+    d2.legend(fontsize=8, loc="lower right")
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+# ============================================================================ markdown
+
+
+def _fmt(value, digits: int = 4) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, float | np.floating):
+        if math.isnan(value):
+            return "–"
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+def _md_table(header: Sequence[str], rows: Sequence[Sequence]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(_fmt(v) for v in row) + " |" for row in rows]
+    return lines
+
+
+def _run_numbers(run: Run) -> list[str]:
+    """Markdown: the key numbers of a run (summary keys and report metrics)."""
+    s, m = run.summary, run.metrics()
+    lines = [
+        "## Key numbers",
+        "",
+        *_md_table(
+            ["metric", "local (LSPI)", "cooperative"],
+            [
+                ["mean Je [s] (θ, summary)", s.get("je_local_mean"), s.get("je_coop_mean")],
+                ["mean Je [s] (μ, summary)", s.get("je_mu_local_mean"), s.get("je_mu_coop_mean")],
+                ["RMSE of μ̂ [-] (summary)", s.get("rmse_mu_local"), s.get("rmse_mu_coop")],
+                ["mean time to within 10 % [s]", m["t10_local_s"], m["t10_coop_s"]],
+                ["share of stretches converged [-]", m["converged_local"], m["converged_coop"]],
+            ],
+        ),
+        "",
+        f"Stretches of constant μ_true that start more than 10 % off: {int(m['stretches'])}.",
+        "",
+    ]
+    surfaces = error_by_surface(run.rows)
+    if len(surfaces):
+        lines += ["Error by road surface (recorded rows):", ""]
+        lines += _md_table(
+            ["μ_true", "rows", "RMSE μ̂ local", "RMSE μ̂ cooperative"],
+            [[mu, int(r.rows), r.rmse_local, r.rmse_coop] for mu, r in surfaces.iterrows()],
+        )
+        lines.append("")
+    lines += [
+        f"Network: mean degree {_fmt(m['mean_degree'], 3)}, mean components "
+        f"{_fmt(m['components_mean'], 3)}, delivered share {_fmt(m.get('delivered_share'), 3)}, "
+        f"consensus contraction per round (median) {_fmt(m['contraction'], 3)}.",
+        "",
+    ]
+    if run.ego is not None and not run.ego.empty:
+        status = run.ego["status"].astype(str).value_counts()
+        lines += [
+            f"Ego: collisions {_fmt(s.get('collisions'))}, minimum gap "
+            f"{_fmt(s.get('min_gap_m'), 3)} m, friction-circle violations "
+            f"{_fmt(s.get('friction_violations'))}, MPC solve p50/p95 "
+            f"{_fmt(s.get('mpc_solve_ms_p50'), 3)}/{_fmt(s.get('mpc_solve_ms_p95'), 3)} ms, "
+            f"MPC status {', '.join(f'{k} {v}' for k, v in status.items())}.",
+            "",
+        ]
+    return lines
+
+
+def run_report(folder: Path) -> Path:
+    """Figures and report.md of one run folder; returns the report's path."""
+    run = Run(folder)
+    s = run.summary
+    estimates_png = fig_estimates(run, folder / "estimates.png")
+    agent_png, agent = fig_agent(run, folder / "agent.png")
+    figures = [
+        ("Estimates per agent against the truth (paper Fig. 4)", estimates_png),
+        (f"Local vs cooperative vs fleet average, agent {agent} (paper Fig. 5a)", agent_png),
+        ("Accumulated error Je (paper Fig. 5b)", fig_je(run, agent, folder / "je.png")),
+        ("Network statistics per beacon round", fig_network(run, folder / "network.png")),
+    ]  # fmt: skip
+    if run.ego is not None and not run.ego.empty:
+        figures.append(("Ego vehicle", fig_ego(run, folder / "ego.png")))
+    lines = [
+        f"# Run report: {s.get('experiment', folder.name)}",
+        "",
+        f"Folder `{folder}`; seed {s.get('seed')}; {_fmt(s.get('duration_s'))} s simulated "
+        f"in {_fmt(s.get('wall_s'), 3)} s wall (real-time factor "
+        f"{_fmt(s.get('real_time_factor'), 3)}); {s.get('vehicles_total')} vehicles, "
+        f"{s.get('connected_total', '–')} connected. Tables recorded every {run.interval_s:g} s.",
+        "",
+        *_run_numbers(run),
+        "## Figures",
+        "",
+    ]
+    for title, name in figures:
+        lines += [f"### {title}", "", f"![{title}]({name})", ""]
+    path = folder / "report.md"
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
+
+
+# ============================================================================ sweeps
+
+
+def _axes(folder: Path, table: pd.DataFrame) -> list[list[str]]:
+    """The sweep's axes (lists of keys set together), from sweep.toml or the table."""
+    sweep = _read_toml(folder / "sweep.toml").get("sweep", {})
+    settings = {"seeds", "paired", "timeout_s"}
+    axes = [[k.strip() for k in key.split(",")] for key in sweep if key not in settings]
+    axes = [keys for keys in axes if all(k in table.columns for k in keys)]
+    if axes:
+        return axes
+    cols = list(table.columns)
+    return [[c] for c in cols[cols.index("point") + 1 : cols.index("replicate")]]
+
+
+def _label(keys: list[str]) -> str:
+    return " / ".join(k.split(".")[-1] for k in keys)
+
+
+def _axis_values(frame: pd.DataFrame, keys: list[str]) -> pd.Series:
+    if len(keys) == 1:
+        return frame[keys[0]]
+    return frame[keys].astype(str).agg("/".join, axis=1)
+
+
+def sweep_metrics(folder: Path, table: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The sweep table's ok rows joined with each run's report metrics, and the error by
+    surface of every ok run (long format: run, mu_true, rows, rmse_local, rmse_coop)."""
+    ok = table[table["status"] == "ok"].reset_index(drop=True)
+    metrics, surfaces = [], []
+    for run_id, run_dir in zip(ok["run"], ok["run_dir"], strict=True):
+        run = Run(folder / run_dir)
+        metrics.append(run.metrics())
+        surfaces.append(error_by_surface(run.rows).reset_index().assign(run=run_id))
+    data = pd.concat([ok, pd.DataFrame(metrics)], axis=1)
+    columns = ["run", "mu_true", "rows", "rmse_local", "rmse_coop"]
+    by_surface = pd.concat(surfaces, ignore_index=True) if surfaces else pd.DataFrame()
+    return data, by_surface.reindex(columns=columns)
+
+
+SWEEP_PANELS = (
+    ("rmse_mu", "RMSE of μ̂ [-]"),
+    ("je", "mean Je [s]"),
+    ("t10", "time to within 10 % [s]"),
+    ("contraction", "consensus contraction per round [-]"),
+)
+
+
+def _panel_columns(panel: str) -> list[tuple[str, str]]:
+    """(column, line style) of a panel of the versus-figure: local dashed, cooperative solid."""
+    if panel == "contraction":
+        return [("contraction", "-")]
+    pattern = {"rmse_mu": "rmse_mu_{}", "je": "je_{}_mean", "t10": "t10_{}_s"}[panel]
+    return [(pattern.format("local"), "--"), (pattern.format("coop"), "-")]
+
+
+def fig_versus(data: pd.DataFrame, axis: list[str], others: list[list[str]], path: Path) -> str:
+    """Error, Je, convergence time and contraction against one swept axis, one colour per
+    combination of the other axes; markers: mean over seeds, bars: min–max, dots: seeds;
+    solid/filled: cooperative, dashed/open: local."""
+    x_all = _axis_values(data, axis)
+    numeric = pd.api.types.is_numeric_dtype(x_all)
+    categories = list(dict.fromkeys(x_all))
+    position = (lambda v: v) if numeric else (lambda v: categories.index(v))
+    group_keys = [k for keys in others for k in keys]
+    groups = list(data.groupby(group_keys, sort=False)) if group_keys else [((), data)]
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5))
+    for ax, (panel, ylabel) in zip(axes.flat, SWEEP_PANELS, strict=True):
+        for gi, (_, g) in enumerate(groups):
+            x = _axis_values(g, axis).map(position)
+            color = f"C{gi % 10}"
+            for col, style in _panel_columns(panel):
+                if col not in g or g[col].isna().all():
+                    continue
+                stats = g.groupby(x)[col].agg(["mean", "min", "max"]).sort_index()
+                ax.errorbar(
+                    stats.index, stats["mean"],
+                    yerr=[stats["mean"] - stats["min"], stats["max"] - stats["mean"]],
+                    fmt="o" + style, color=color, capsize=3, lw=1.3,
+                    mfc="white" if style == "--" else color,
+                )  # fmt: skip
+                ax.plot(x, g[col], ".", color=color, alpha=0.35, ms=4)
+        ax.set_ylabel(ylabel)
+        ax.set_xlabel(_label(axis))
+        if not numeric:
+            ax.set_xticks(range(len(categories)), [str(c) for c in categories], rotation=15)
+        ax.grid(alpha=0.3)
+    handles = [
+        plt.Line2D([], [], color="k", ls="-", marker="o", label="cooperative"),
+        plt.Line2D([], [], color="k", ls="--", marker="o", mfc="white", label="local (LSPI)"),
+    ]
+    for gi, (gname, _) in enumerate(groups if group_keys else []):
+        gname = gname if isinstance(gname, tuple) else (gname,)
+        tag = ", ".join(f"{k.split('.')[-1]}={v}" for k, v in zip(group_keys, gname, strict=True))
+        handles.append(plt.Line2D([], [], color=f"C{gi % 10}", lw=6, label=tag))
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=8)
+    fig.suptitle(f"versus {_label(axis)} (mean over seeds, bars min–max, dots single seeds)")
+    rows = math.ceil(len(handles) / 4)
+    return _save(fig, path, rect=(0, 0.035 * rows + 0.01, 1, 1))
+
+
+def fig_degree(data: pd.DataFrame, axis: list[str], path: Path) -> str:
+    """Estimation error of every run against its mean degree, coloured by the first axis;
+    filled: cooperative, open: local."""
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    values = _axis_values(data, axis) if axis else pd.Series("all runs", index=data.index)
+    for i, v in enumerate(dict.fromkeys(values)):
+        g = data[values == v]
+        color = f"C{i % 10}"
+        tag = f"{_label(axis)} = {v}" if axis else v
+        ax.plot(g["mean_degree"], g["rmse_mu_coop"], "o", color=color, label=tag)
+        ax.plot(g["mean_degree"], g["rmse_mu_local"], "o", mfc="white", color=color)
+    ax.plot([], [], "ko", label="cooperative")
+    ax.plot([], [], "ko", mfc="white", label="local (LSPI)")
+    ax.set_xlabel("mean degree over the run [neighbours]")
+    ax.set_ylabel("RMSE of μ̂ [-]")
+    ax.set_title("estimation error versus mean degree (one marker per run)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    return _save(fig, path)
+
+
+def fig_surfaces(table: pd.DataFrame, path: Path) -> str:
+    """RMSE of μ̂ per road surface (one panel each, for surfaces with at least
+    MIN_SURFACE_SHARE of the rows) and grid point: which scheme is right where. `table` is
+    indexed by (grid point label, mu_true) with rows, rmse_local, rmse_coop columns."""
+    rows = table["rows"].groupby(level="mu_true").sum()
+    surfaces = sorted(rows.index[rows >= MIN_SURFACE_SHARE * rows.sum()])
+    points = list(dict.fromkeys(table.index.get_level_values("point")))
+    fig, axs = plt.subplots(
+        1, len(surfaces), figsize=(4.2 * len(surfaces) + 1, 4.8), squeeze=False, sharey=False
+    )
+    width, pos = 0.4, np.arange(len(points))
+    for ax, mu in zip(axs[0], surfaces, strict=True):
+        sub = table.xs(mu, level="mu_true").reindex(points)
+        ax.bar(pos - width / 2, sub["rmse_local"], width, label="local", color="C0", alpha=0.6)
+        ax.bar(pos + width / 2, sub["rmse_coop"], width, label="cooperative", color="C3")
+        ax.set_xticks(pos, points, rotation=30, ha="right", fontsize=7)
+        ax.set_title(f"on μ_true = {mu:g}")
+        ax.set_ylabel("RMSE of μ̂ [-]")
+        ax.grid(alpha=0.3, axis="y")
+    axs[0][0].legend(fontsize=8)
+    return _save(fig, path)
+
+
+def _point_labels(data: pd.DataFrame, axes: list[list[str]]) -> pd.Series:
+    """A readable label of each run's grid point ("all" without axes)."""
+    if not axes:
+        return pd.Series("all", index=data.index)
+    return pd.concat([_axis_values(data, a).astype(str) for a in axes], axis=1).agg(
+        ", ".join, axis=1
+    )
+
+
+SWEEP_TABLE_METRICS = (
+    "rmse_mu_local", "rmse_mu_coop", "je_local_mean", "je_coop_mean",
+    "t10_local_s", "t10_coop_s", "mean_degree", "contraction",
+)  # fmt: skip
+
+
+def _grid_point_lines(data: pd.DataFrame, keys: list[str]) -> list[str]:
+    """Markdown: mean ± standard deviation over seeds of the main metrics per grid point."""
+    present = [c for c in SWEEP_TABLE_METRICS if c in data]
+    grouped = data.groupby(keys, sort=False) if keys else [((), data)]
+    rows = []
+    for gname, g in grouped:
+        cells = [*(gname if isinstance(gname, tuple) else (gname,)), len(g)]
+        for c in present:
+            mean, std = g[c].mean(), g[c].std(ddof=0)
+            cells.append(f"{_fmt(mean, 3)} ± {_fmt(std, 2)}" if len(g) > 1 else _fmt(mean, 3))
+        rows.append(cells)
+    return [
+        "## Mean ± standard deviation over seeds",
+        "",
+        *_md_table([*[k.split(".")[-1] for k in keys], "runs", *present], rows),
+        "",
+        "rmse/je from each run's summary (integrated every SUMO step); t10 (time to within "
+        "10 %), mean degree and contraction per round from the recorded tables (definitions in "
+        "`coopest/report.py`). One row per run with every metric: `report_runs.csv`.",
+        "",
+    ]
+
+
+def _surface_section(
+    folder: Path, data: pd.DataFrame, by_surface: pd.DataFrame, axes: list[list[str]]
+) -> tuple[list[str], str]:
+    """Markdown table and figure of the error per road surface and grid point."""
+    labels = dict(zip(data["run"], _point_labels(data, axes), strict=True))
+    surf = by_surface.assign(point=by_surface["run"].map(labels))
+    surf = surf.groupby(["point", "mu_true"], sort=False).agg(
+        rows=("rows", "sum"), rmse_local=("rmse_local", "mean"), rmse_coop=("rmse_coop", "mean")
+    )
+    png = fig_surfaces(surf, folder / "error_by_surface.png")
+    lines = [
+        "## Error by road surface (mean over seeds)",
+        "",
+        *_md_table(
+            ["grid point", "μ_true", "rows", "RMSE μ̂ local", "RMSE μ̂ cooperative"],
+            [[p, mu, int(r.rows), r.rmse_local, r.rmse_coop] for (p, mu), r in surf.iterrows()],
+        ),
+        "",
+    ]
+    return lines, png
+
+
+def sweep_report(folder: Path) -> Path:
+    """Figures and report.md of a sweep folder; returns the report's path."""
+    table = pd.read_parquet(folder / "sweep.parquet")
+    axes = _axes(folder, table)
+    keys = [k for a in axes for k in a]
+    data, by_surface = sweep_metrics(folder, table)
+    failed = table[table["status"] != "ok"]
+    name = str(table["experiment"].iloc[0]) if len(table) else folder.name
+    lines = [
+        f"# Sweep report: {name}",
+        "",
+        f"Folder `{folder}`: {len(table)} runs, {len(table) - len(failed)} ok, "
+        f"{len(failed)} failed; swept: {', '.join(_label(a) for a in axes) or 'nothing'} "
+        f"over {table['replicate'].nunique() if len(table) else 0} seeds.",
+        "",
+    ]
+    if len(failed):
+        lines += ["Failed runs (rerun them with `coopest sweep --resume`):", ""]
+        lines += [f"- `{r.run}`: {r.error}" for r in failed.itertuples()]
+        lines.append("")
+    figures = []
+    if not data.empty:
+        data.to_csv(folder / "report_runs.csv", index=False)
+        lines += _grid_point_lines(data, keys)
+        if "mpc.mu_source" in keys:
+            lines += _mu_source_table(data)
+        for i, axis in enumerate(axes):
+            slug = re.sub(r"[^A-Za-z0-9]+", "_", _label(axis)).strip("_")
+            png = fig_versus(data, axis, axes[:i] + axes[i + 1 :], folder / f"versus_{slug}.png")
+            title = f"Error, Je, convergence time and contraction versus {_label(axis)}"
+            figures.append((title, png))
+        if data["mean_degree"].notna().any():
+            png = fig_degree(data, axes[0] if axes else [], folder / "error_vs_degree.png")
+            figures.append(("Estimation error versus mean degree", png))
+        if by_surface["mu_true"].nunique() > 1:
+            surface_lines, png = _surface_section(folder, data, by_surface, axes)
+            lines += surface_lines
+            figures.append(("Error by road surface and grid point", png))
+    lines += ["## Figures", ""]
+    for title, png in figures:
+        lines += [f"### {title}", "", f"![{title}]({png})", ""]
+    path = folder / "report.md"
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
+
+
+def _mu_source_table(data: pd.DataFrame) -> list[str]:
+    """The ego's safety and the MPC's cost per μ̂ source (summary keys, over every run)."""
+    rows = []
+    for source, g in data.groupby("mpc.mu_source", sort=False):
+        rows.append(
+            [
+                source,
+                len(g),
+                int(g["collisions"].sum()),
+                int((g["collisions"] > 0).sum()),
+                g["min_gap_m"].min(),
+                g["min_gap_m"].mean(),
+                int(g["friction_violations"].sum()),
+                g["mpc_solve_ms_p50"].mean(),
+                g["mpc_solve_ms_p95"].mean(),
+                g["rmse_mu_coop"].mean(),
+            ]
+        )
+    header = [
+        "μ source", "runs", "collisions", "runs with a collision", "min gap [m] (min)",
+        "min gap [m] (mean)", "friction violations", "solve p50 [ms]", "solve p95 [ms]",
+        "RMSE μ̂ coop",
+    ]  # fmt: skip
+    return ["## μ-source comparison", "", *_md_table(header, rows), ""]
+
+
+def write_report(folder: Path) -> Path:
+    """`coopest report`: a sweep folder (sweep.parquet) or a run folder (summary.json)."""
+    folder = Path(folder)
+    if (folder / "sweep.parquet").is_file():
+        return sweep_report(folder)
+    if (folder / "summary.json").is_file():
+        return run_report(folder)
+    raise BadInput(f"{folder}: not a run folder (summary.json) nor a sweep folder (sweep.parquet)")

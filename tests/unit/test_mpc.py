@@ -1,0 +1,369 @@
+"""Ego MPC (SPEC §8, paper eqs. 20–35): constraints, an independent solve, fallback, safety.
+
+The plant in the closed-loop tests is the MPC's own model (forward-Euler point mass), so what is
+checked is the controller, not a model mismatch.
+"""
+
+import dataclasses
+
+import cvxpy as cp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from coopest.config import MpcConfig
+from coopest.control.mpc import (
+    FALLBACK,
+    INFEASIBLE,
+    OPTIMAL,
+    EgoMpc,
+    keep_out_half_planes,
+    limit_to_friction_circle,
+    longitudinal_safety_distance,
+    min_gap,
+    min_time_to_collision,
+)
+from coopest.physics.wheel import GRAVITY
+
+DT = 0.1
+ROAD = (0.0, 9.6)  # three 3.2 m lanes, centres 1.6, 4.8, 8.0
+CONFIG = MpcConfig()
+TOL = 1e-5  # constraint tolerance (Clarabel tol = 1e-7 on data of order 10–100)
+NO_OBSTACLES = np.zeros((0, 4))
+
+
+@pytest.fixture(scope="module")
+def mpc():
+    return EgoMpc(CONFIG, DT, ROAD)
+
+
+def step(state, ax, ay):
+    """The exact double integrator over DT (written out independently of the module)."""
+    x, y, vx, vy = state
+    return np.array(
+        [x + DT * vx + DT**2 / 2 * ax, y + DT * vy + DT**2 / 2 * ay, vx + DT * ax, vy + DT * ay]
+    )
+
+
+def test_problem_is_dpp(mpc):
+    assert mpc.problem.is_dcp(dpp=True)
+    assert mpc.problem.is_dpp()
+
+
+@pytest.mark.parametrize(("mu", "expected"), [(0.9, 28.3), (0.3, 84.9)])
+def test_safety_distance_worked_example(mu, expected):
+    """BACKGROUND §1.2: vx = 30, vS = 20 m/s: dx_min = 28.3 m at μ̂ = 0.9, 84.9 m at 0.3."""
+    assert longitudinal_safety_distance(30.0, 20.0, mu, lsx0=0.0) == pytest.approx(
+        expected, abs=0.05
+    )
+    assert longitudinal_safety_distance(30.0, 20.0, mu, lsx0=10.0) == pytest.approx(
+        expected + 10.0, abs=0.05
+    )
+
+
+@given(st.floats(0.0, 50.0), st.floats(0.0, 50.0), st.floats(0.05, 1.2), st.floats(0.05, 1.2))
+@settings(max_examples=50, deadline=None)
+def test_safety_distance_grows_as_friction_falls(vx, vs, mu_a, mu_b):
+    low, high = sorted((mu_a, mu_b))
+    at_low = longitudinal_safety_distance(vx, vs, low, lsx0=5.0)
+    at_high = longitudinal_safety_distance(vx, vs, high, lsx0=5.0)
+    assert at_low >= at_high >= 5.0
+    if vx <= vs:  # not closing: LSx0 only (eq. 31's max)
+        assert at_low == at_high == 5.0
+
+
+@given(st.floats(-30, 30), st.floats(-30, 30), st.floats(0.05, 1.2))
+@settings(max_examples=60, deadline=None)
+def test_friction_circle_limit(ax, ay, mu):
+    lx, ly = limit_to_friction_circle(ax, ay, mu)
+    limit = mu * GRAVITY
+    if np.hypot(ax, ay) <= limit:
+        assert (lx, ly) == (ax, ay)
+    else:
+        assert np.hypot(lx, ly) == pytest.approx(limit, rel=1e-12)
+        assert lx * ay == pytest.approx(ly * ax, abs=1e-9)  # same direction
+        assert lx * ax + ly * ay > 0
+
+
+@given(
+    st.floats(-300, -1), st.floats(-6, 6), st.floats(0, 40), st.floats(0, 40), st.floats(0.1, 1.0)
+)
+@settings(max_examples=60, deadline=None)
+def test_linearised_keep_out_lies_outside_the_ellipse(xr, yr, v_ref, v_obstacle, mu):
+    """At the reference speed the half-plane is tangent to the ellipse (eq. 29) and outside it:
+    every point of the ellipse violates it, the tangent point satisfies it with equality."""
+    lsx0, lsy = 10.0, 2.0
+    ref = np.array([[xr, yr, v_ref, 0.0]])
+    obstacle = np.zeros((1, 1, 2))
+    nx, ny, nv, r = (
+        a[0, 0] for a in keep_out_half_planes(ref, obstacle, np.array([v_obstacle]), mu, lsx0, lsy)
+    )
+    lsx = longitudinal_safety_distance(v_ref, v_obstacle, mu, lsx0)
+    angle = np.linspace(0, 2 * np.pi, 721)
+    inside = np.array([0.999 * lsx * np.cos(angle), 0.999 * lsy * np.sin(angle)])
+    assert (nx * inside[0] + ny * inside[1] + nv * v_ref < r).all()
+    tangent = np.array([xr / lsx, yr / lsy]) / np.hypot(xr / lsx, yr / lsy) * [lsx, lsy]
+    assert nx * tangent[0] + ny * tangent[1] + nv * v_ref == pytest.approx(r, abs=1e-9 * lsx)
+    assert nv <= 0  # a faster plan needs more room (LSx grows with vx)
+
+
+def lqr_inputs(state, y_ref, v_ref, config, horizon):
+    """The unconstrained finite-horizon problem of eq. 34 by batch least squares (numpy only)."""
+    a = np.eye(4)
+    a[0, 2] = a[1, 3] = DT
+    b = np.array([[DT**2 / 2, 0.0], [0.0, DT**2 / 2], [DT, 0.0], [0.0, DT]])
+    phi = np.vstack([np.linalg.matrix_power(a, k) for k in range(1, horizon + 1)])
+    gamma = np.zeros((4 * horizon, 2 * horizon))
+    for k in range(1, horizon + 1):
+        for j in range(k):
+            gamma[4 * (k - 1) : 4 * k, 2 * j : 2 * j + 2] = np.linalg.matrix_power(a, k - 1 - j) @ b
+    q = np.tile([0.0, config.alpha_y, config.w_v, 0.0], horizon)
+    reference = np.tile([0.0, y_ref, v_ref, 0.0], horizon)
+    s = np.tile([config.s_ax, config.s_ay], horizon)
+    hessian = gamma.T @ (q[:, None] * gamma) + np.diag(s)
+    gradient = gamma.T @ (q * (phi @ state - reference))
+    return np.linalg.solve(hessian, -gradient).reshape(horizon, 2)
+
+
+@pytest.mark.parametrize(
+    ("state", "y_ref", "v_ref"),
+    [([0.0, 4.8, 25.0, 0.0], 4.6, 26.0), ([1e4, 4.0, 30.0, 0.3], 4.8, 29.0)],
+)
+def test_without_active_constraints_matches_lqr(mpc, state, y_ref, v_ref):
+    mpc.reset()
+    result = mpc.solve(state, 1.0, y_ref, v_ref, NO_OBSTACLES)
+    assert result.status == OPTIMAL
+    expected = lqr_inputs(np.array(state) * [0, 1, 1, 1], y_ref, v_ref, CONFIG, CONFIG.horizon)
+    np.testing.assert_allclose(result.inputs, expected, atol=1e-5)
+    # and the constraints were indeed inactive
+    assert np.hypot(*result.inputs.T).max() < 0.5 * GRAVITY
+    assert (
+        np.abs(result.states[:, 3]) < 0.5 * result.states[:, 2] * np.tan(CONFIG.beta_max_rad)
+    ).all()
+    assert (result.states[:, 1] > ROAD[0] + CONFIG.road_lsy_m + 1).all()
+    assert (result.states[:, 1] < ROAD[1] - CONFIG.road_lsy_m - 1).all()
+
+
+def random_scene(rng):
+    state = np.array(
+        [rng.uniform(0, 1e3), rng.uniform(1.2, 8.4), rng.uniform(5, 38), rng.normal(0, 0.3)]
+    )
+    n = rng.integers(0, 7)
+    obstacles = np.column_stack(
+        [
+            state[0] + rng.uniform(-60, 250, n),
+            rng.choice([1.6, 4.8, 8.0], n) + rng.normal(0, 0.2, n),
+            rng.uniform(0, 35, n),
+            rng.normal(0, 0.2, n),
+        ]
+    )
+    return state, rng.uniform(0.1, 1.0), rng.choice([1.6, 4.8, 8.0]), rng.uniform(20, 36), obstacles
+
+
+def assert_plan_satisfies_constraints(result, mu, y_ref, v_ref, values, config):
+    states, inputs = result.states, result.inputs
+    limit = mu * GRAVITY
+    assert np.hypot(result.ax, result.ay) <= limit * (1 + 1e-12)  # the command: exactly
+    assert (np.hypot(*inputs.T) <= limit * (1 + 1e-6) + TOL).all()  # eq. 24, the plan
+    if result.status != OPTIMAL:
+        return
+    np.testing.assert_allclose(
+        states[1:], [step(s, *u) for s, u in zip(states[:-1], inputs)], atol=TOL
+    )
+    predicted = states[1:]
+    x, y, vx, vy = predicted.T
+    assert (vx >= -TOL).all() and (vx <= config.vx_max_mps + TOL).all()  # eq. 25
+    assert (np.abs(vy) <= vx * np.tan(config.beta_max_rad) + TOL).all()  # eq. 27
+    assert (y >= ROAD[0] + config.road_lsy_m - TOL).all()  # eq. 28
+    assert (y <= ROAD[1] - config.road_lsy_m + TOL).all()
+    # eqs. 29–31 as linearised, in the problem's frame (x − x_ego, y − y_ref, vx − v_ref)
+    rows = (
+        values["nx"] * (x - states[0, 0])
+        + values["ny"] * (y - y_ref)
+        + values["nv"] * (vx - v_ref)
+        - values["r"]
+    )
+    assert (rows >= -config.keep_out_slack_m).all()
+
+
+def test_every_plan_satisfies_the_constraints():
+    """A seeded sweep of random scenes, each solved twice (cold, then about the first plan)."""
+    rng = np.random.default_rng(7)
+    mpc = EgoMpc(CONFIG, DT, ROAD)
+    statuses = []
+    for _ in range(40):
+        state, mu, y_ref, v_ref, obstacles = random_scene(rng)
+        mpc.reset()
+        for _ in range(2):
+            values = mpc.parameter_values(state, mu, y_ref, v_ref, obstacles)
+            result = mpc.solve(state, mu, y_ref, v_ref, obstacles)
+            assert_plan_satisfies_constraints(result, mu, y_ref, v_ref, values, CONFIG)
+            statuses.append(result.status)
+            state = step(state, result.ax, result.ay)
+            obstacles = obstacles + DT * np.column_stack(
+                [obstacles[:, 2:], np.zeros((len(obstacles), 2))]
+            )
+    assert statuses.count(OPTIMAL) >= 0.8 * len(statuses)
+
+
+@pytest.mark.parametrize("solver", [cp.CLARABEL, cp.SCS])
+def test_matches_the_same_problem_through_cvxpy(solver):
+    """Clarabel's native API on the updated data agrees with cvxpy's own solve (its Clarabel
+    interface, and the first-order solver SCS) on scenes with active constraints."""
+    rng = np.random.default_rng(3)
+    mpc = EgoMpc(CONFIG, DT, ROAD)
+    compared = 0
+    while compared < 4:
+        state, mu, y_ref, v_ref, obstacles = random_scene(rng)
+        mpc.reset()
+        values = mpc.parameter_values(state, mu, y_ref, v_ref, obstacles)
+        result = mpc.solve(state, mu, y_ref, v_ref, obstacles)
+        if result.status != OPTIMAL:
+            continue
+        for name, value in values.items():
+            mpc.parameters[name].value = value
+        options = (
+            {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 200_000} if solver == cp.SCS else {}
+        )
+        mpc.problem.solve(solver=solver, **options)
+        assert mpc.problem.status == cp.OPTIMAL
+        variables = {v.name(): v.value for v in mpc.problem.variables()}
+        tol = 1e-4 if solver == cp.SCS else 1e-6
+        np.testing.assert_allclose(result.inputs[:, 0], variables["ax"], atol=tol * 10)
+        np.testing.assert_allclose(result.inputs[:, 1], variables["ay"], atol=tol * 10)
+        np.testing.assert_allclose(result.states[1:, 2], variables["dvx"] + v_ref, atol=tol * 10)
+        compared += 1
+
+
+def test_infeasible_setup_falls_back_to_braking_in_lane():
+    """An obstacle at the ego's own position with a tiny μ̂: no plan can leave its keep-out."""
+    mpc = EgoMpc(CONFIG, DT, ROAD)
+    state = np.array([100.0, 1.6, 25.0, 0.4])
+    mu = 0.01
+    result = mpc.solve(state, mu, 1.6, 30.0, np.array([[100.0, 1.6, 20.0, 0.0]]))
+    assert result.status == INFEASIBLE
+    assert result.ax == pytest.approx(-mu * GRAVITY)
+    assert np.hypot(result.ax, result.ay) <= mu * GRAVITY * (1 + 1e-12)
+    assert result.solve_ms > 0
+    assert result.states.shape == (CONFIG.horizon + 1, 4) and result.inputs.shape == (
+        CONFIG.horizon,
+        2,
+    )
+    np.testing.assert_allclose(result.states[0], state)
+    assert (np.diff(result.states[:, 2]) < 0).all()  # braking all along the plan
+
+
+def test_a_failed_solve_is_a_fallback():
+    mpc = EgoMpc(dataclasses.replace(CONFIG, max_iter=1), DT, ROAD)
+    result = mpc.solve([0.0, 1.6, 30.0, 0.0], 0.5, 4.8, 30.0, np.array([[80.0, 1.6, 10.0, 0.0]]))
+    assert result.status == FALLBACK
+    assert result.ax == pytest.approx(-0.5 * GRAVITY)
+    assert result.ay == 0.0
+
+
+def test_fallback_stops_at_standstill_and_damps_lateral_speed():
+    mpc = EgoMpc(dataclasses.replace(CONFIG, max_iter=1), DT, ROAD)
+    result = mpc.solve([0.0, 4.8, 0.5, 0.2], 0.8, 4.8, 30.0, np.array([[0.0, 4.8, 0.0, 0.0]]))
+    assert result.status != OPTIMAL
+    assert result.ax == pytest.approx(-0.5 / DT)  # to standstill, not beyond
+    assert result.ay == pytest.approx(-0.2 / DT)  # the rest of the circle removes vy
+    assert (result.states[1:, 2] >= 0).all()
+
+
+def closed_loop(mpc, state, mu, y_ref, v_ref, obstacle, steps):
+    """Drive the model with the MPC; the states, statuses and the obstacle positions."""
+    states, statuses, obstacles = [np.array(state, float)], [], [np.array(obstacle, float)]
+    for _ in range(steps):
+        result = mpc.solve(states[-1], mu, y_ref, v_ref, obstacles[-1][None])
+        statuses.append(result.status)
+        states.append(step(states[-1], result.ax, result.ay))
+        obstacles.append(obstacles[-1] + DT * np.r_[obstacles[-1][2:], 0.0, 0.0])
+    return np.array(states), statuses, np.array(obstacles)
+
+
+@pytest.mark.parametrize(("mu", "distance"), [(0.9, 120.0), (0.3, 200.0)])
+@pytest.mark.parametrize(("road", "y0"), [((0.0, 3.2), 1.6), (ROAD, 1.6)])
+def test_stopped_obstacle_ahead_is_avoided(mu, distance, road, y0):
+    """A stopped vehicle in the ego's lane, beyond the braking distance at μ̂: the ego stops
+    behind it (one-lane road) or passes it, and never enters its keep-out (eqs. 29–31 at the
+    ego's actual speed)."""
+    config = CONFIG
+    mpc = EgoMpc(config, DT, road)
+    assert distance > longitudinal_safety_distance(30.0, 0.0, mu, config.lsx0_m)
+    states, statuses, obstacles = closed_loop(
+        mpc, [0.0, y0, 30.0, 0.0], mu, y0, 30.0, [distance, y0, 0.0, 0.0], 250
+    )
+    assert set(statuses) == {OPTIMAL}
+    xr, yr = (states[:, :2] - obstacles[:, :2]).T
+    lsx = np.where(
+        xr < 0, longitudinal_safety_distance(states[:, 2], 0.0, mu, config.lsx0_m), config.lsx0_m
+    )
+    assert np.hypot(xr / lsx, yr / config.lsy_m).min() >= 1 - 1e-3
+    passed = xr[-1] > 0
+    if road[1] - road[0] < 2 * config.lsy_m:  # no room to pass
+        assert not passed
+    if not passed:
+        assert states[-1, 2] < 0.1  # stopped
+        assert -xr[-1] >= config.lsx0_m - 0.5
+
+
+def test_settles_to_the_reference_on_a_free_road(mpc):
+    mpc.reset()
+    state = np.array([0.0, 1.6, 22.0, 0.0])
+    for _ in range(200):
+        result = mpc.solve(state, 0.8, 4.8, 30.0, NO_OBSTACLES)
+        assert result.status == OPTIMAL
+        state = step(state, result.ax, result.ay)
+    np.testing.assert_allclose(state[1:], [4.8, 30.0, 0.0], atol=1e-2)
+
+
+def test_only_the_nearest_obstacles_in_sensing_range_count():
+    config = dataclasses.replace(CONFIG, max_obstacles=1, sensing_range_m=100.0)
+    mpc = EgoMpc(config, DT, ROAD)
+    state = [0.0, 1.6, 30.0, 0.0]
+    far = [150.0, 1.6, 0.0, 0.0]  # beyond the sensing range
+    near = [70.0, 4.8, 30.0, 0.0]
+    nearer = [40.0, 1.6, 25.0, 0.0]
+    alone = mpc.parameter_values(state, 0.5, 1.6, 30.0, np.array([nearer]))
+    for obstacles in ([nearer, near, far], [far, near, nearer]):
+        values = mpc.parameter_values(state, 0.5, 1.6, 30.0, np.array(obstacles))
+        for name in ("nx", "ny", "nv", "r"):
+            np.testing.assert_array_equal(values[name], alone[name])
+    free = mpc.parameter_values(state, 0.5, 1.6, 30.0, np.array([far]))
+    np.testing.assert_array_equal(free["r"], -1.0)  # the slot is inactive: 0 ≥ −1
+
+
+@pytest.mark.parametrize("horizon", [1, 5])
+def test_short_horizons_build_and_solve(horizon):
+    mpc = EgoMpc(dataclasses.replace(CONFIG, horizon=horizon), DT, ROAD)
+    result = mpc.solve([0.0, 1.6, 30.0, 0.0], 0.8, 1.6, 30.0, np.array([[200.0, 1.6, 30.0, 0.0]]))
+    assert result.status == OPTIMAL
+    assert result.inputs.shape == (horizon, 2)
+
+
+@pytest.mark.parametrize(
+    ("state", "mu"),
+    [([0.0, 1.6, np.nan, 0.0], 0.5), ([0.0, 1.6, 30.0, 0.0], 0.0), ([0.0, 1.6, 30.0], 0.5)],
+)
+def test_invalid_input_is_refused(mpc, state, mu):
+    with pytest.raises(ValueError):
+        mpc.solve(state, mu, 1.6, 30.0, NO_OBSTACLES)
+
+
+def test_gap_and_time_to_collision():
+    ego = np.array([100.0, 1.6, 30.0, 0.0])
+    length, width = 4.5, 1.8
+    ahead = [150.0, 1.7, 20.0, 0.0]  # same lane, 45.5 m gap, closing at 10 m/s
+    beside = [110.0, 4.8, 10.0, 0.0]  # adjacent lane: no conflict
+    behind = [80.0, 1.6, 25.0, 0.0]  # 15.5 m behind, falling back
+    assert min_gap(ego, np.array([ahead, beside, behind]), length, width) == pytest.approx(15.5)
+    assert min_time_to_collision(
+        ego, np.array([ahead, beside, behind]), length, width
+    ) == pytest.approx(4.55)
+    assert min_time_to_collision(ego, np.array([behind, beside]), length, width) == np.inf
+    assert min_gap(ego, NO_OBSTACLES, length, width) == np.inf
+    overlapping = [102.0, 1.6, 30.0, 0.0]
+    assert min_gap(ego, np.array([overlapping]), length, width) == pytest.approx(-2.5)
+    chaser = [90.0, 1.6, 35.0, 0.0]  # behind and faster: closing at 5 m/s over 5.5 m
+    assert min_time_to_collision(ego, np.array([chaser]), length, width) == pytest.approx(1.1)
