@@ -369,14 +369,22 @@ class MpcConfig:
     )
     horizon: int = param(20, "H, prediction horizon steps", ge=1)
     rate_hz: float = param(10.0, "MPC rate", "Hz", gt=0)
-    vx_max_mps: float = param(40.0, "vx_max, upper bound of the predicted speed (eq. 25)", "m/s", gt=0)
+    vx_max_mps: float = param(
+        40.0, "vx_max, upper bound of the predicted speed (eq. 25)", "m/s", gt=0
+    )
     beta_max_rad: float = param(
-        0.1, "β_max, slip-angle bound |vy| ≤ vx·tan(β_max) (eq. 27)", "rad", gt=0, lt=1.5
+        0.1,
+        "β_max, slip-angle bound −vx·tan(β_max) ≤ vy ≤ vx·tan(β_max) (eq. 27)",
+        "rad",
+        gt=0,
+        lt=1.5,
     )
     lsx0_m: float = param(
         10.0, "LSx0, longitudinal keep-out semi-axis at zero closing speed (eq. 31)", "m", gt=0
     )
-    lsy_m: float = param(2.0, "LSy, lateral keep-out semi-axis around a vehicle (eq. 29)", "m", gt=0)
+    lsy_m: float = param(
+        2.0, "LSy, lateral keep-out semi-axis around a vehicle (eq. 29)", "m", gt=0
+    )
     road_lsy_m: float = param(
         1.0, "LSy of the road bounds y_min + LSy ≤ y ≤ y_max − LSy (eq. 28)", "m", ge=0
     )
@@ -418,7 +426,9 @@ class SweepConfig:
         (), "replicate seeds, each run on every grid point (empty = scenario.seed)"
     )
     grid: tuple[tuple[str, tuple[Any, ...]], ...] = param(
-        (), "swept keys and their values, in file order"
+        (),
+        "the axes, in file order: not written as `grid` but as the other entries of [sweep], "
+        '`"dotted.key" = [values]` (docs/sweeps.md)',
     )
     paired: bool = param(
         False,

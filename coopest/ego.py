@@ -32,11 +32,13 @@ class Ego:
         self.dt = dt
         from coopest.control import mpc  # cvxpy is imported only when there is an ego
 
-        self._limit = mpc.limit_to_friction_circle
-        self.mpc = mpc.EgoMpc(exp.mpc, dt)
+        self._mpc = mpc
+        self.controller = mpc.EgoMpc(exp.mpc, dt)
         self.inserted = False
         self.obstacle_placed = not self.cfg.obstacle_edge
         self.prev_y: float | None = None
+        self.prev_pose: EgoPose | None = None
+        self.lane = self.cfg.lane  # the lane whose centre is y_ref
         self.min_gap = math.inf
         self.solve_ms: list[float] = []
         self.infeasible = 0
@@ -95,6 +97,9 @@ class Ego:
         """Solve the MPC for the ego at observation row `row`, command SUMO, return the
         ego-table row."""
         pose: EgoPose = self.traffic.pose(EGO_ID)
+        if pose.on_junction and self.prev_pose is not None:
+            pose = self.prev_pose  # one short internal lane: the road frame of the last edge
+        self.prev_pose = pose
         mu_true = float(obs.mu_true[row])
         mu_hat = self.mu_hat(mu_true, theta_local, theta_coop)
         v = float(obs.speed[row])
@@ -103,22 +108,21 @@ class Ego:
         self.prev_y = y
         others = self._surroundings(obs, row, pose)
         lane_w = pose.lane_width_m
-        y_ref = (min(self.cfg.lane, pose.lanes - 1) + 0.5) * lane_w
-        centres = others[:, :4].copy()  # the MPC models vehicle centres, the ego's at x = 0
-        centres[:, 0] += (pose.length_m - others[:, 4]) / 2
-        result = self.mpc.solve(
-            np.array([0.0, y, v, vy]),
-            mu_hat,
-            y_ref,
-            self.cfg.v_ref_mps,
-            centres,
-            (0.0, pose.lanes * lane_w),
+        # plan inside an ABS-like margin of the estimate (SPEC §3 η): braking at exactly
+        # μ̂·g is braking beyond the limit whenever μ̂ overestimates the road
+        mu_plan = self.exp.road.brake_margin * mu_hat
+        self.lane = self._choose_lane(others, pose, v, mu_plan)
+        y_ref = (self.lane + 0.5) * lane_w
+        state = np.array([0.0, y, v, vy])
+        result = self.controller.solve(
+            state, mu_plan, y_ref, self.cfg.v_ref_mps, others, (0.0, pose.lanes * lane_w)
         )
-        ax, ay = self._limit(result.ax, result.ay, mu_true)
+        ax, ay = self._mpc.limit_to_friction_circle(result.ax, result.ay, mu_true)
         self.traffic.set_speed(EGO_ID, max(0.0, v + ax * self.dt))
         self.traffic.change_sublane(EGO_ID, vy * self.dt + 0.5 * ay * self.dt**2)
 
-        gap, ttc = _gap_and_ttc(others, pose, v)
+        gap = self._mpc.min_gap(state, others, pose.length_m, pose.width_m)
+        ttc = self._mpc.min_time_to_collision(state, others, pose.length_m, pose.width_m)
         self.min_gap = min(self.min_gap, gap)
         self.solve_ms.append(result.solve_ms)
         self.infeasible += result.status != "optimal"
@@ -146,31 +150,45 @@ class Ego:
             "collision": collision,
         }
 
+    def _choose_lane(self, others: np.ndarray, pose: EgoPose, v: float, mu_plan: float) -> int:
+        """The lane to drive in: the desired lane when it has room ahead (no vehicle nearer
+        than the eq. 30–31 safety distance), else the current target lane if it has, else the
+        neighbouring lane with the most room. The MPC's keep-out is linearised about its
+        previous plan, so it brakes behind an obstacle unless the reference moves it aside."""
+        w, last = pose.lane_width_m, pose.lanes - 1
+
+        def room(lane: int) -> float:
+            in_lane = (others[:, 0] > 0) & (np.abs(others[:, 1] - (lane + 0.5) * w) < w / 2)
+            if not in_lane.any():
+                return math.inf
+            need = self._mpc.longitudinal_safety_distance(
+                v, others[in_lane, 2], mu_plan, self.exp.mpc.lsx0_m
+            )
+            return float(np.min(others[in_lane, 0] - need))
+
+        desired, current = min(self.cfg.lane, last), min(self.lane, last)
+        if room(desired) >= 0:
+            return desired
+        if room(current) >= 0:
+            return current
+        options = [lane for lane in (current - 1, current, current + 1) if 0 <= lane <= last]
+        return max(options, key=room)
+
     def _surroundings(self, obs: Observation, row: int, pose: EgoPose) -> np.ndarray:
-        """(n, 5) rows x, y, vx, vy, length of the vehicles within sensing range, in the ego's
-        road frame (x of the ego's front bumper = 0; SUMO positions are front bumpers)."""
+        """(n, 4) centres x, y and velocities vx, vy of the vehicles within sensing range in
+        the ego's road frame (ego centre at x = 0; SUMO positions are front bumpers, so each
+        is moved back by half its length). Followers in the ego's own lane are left out: the
+        MPC cannot make them brake, and a faster one predicted at constant speed would only
+        make the plan infeasible."""
         h = pose.heading_rad
         ahead = np.array([math.sin(h), math.cos(h)])  # SUMO angle: 0 = north, clockwise
         left = np.array([-ahead[1], ahead[0]])
         d = np.column_stack([obs.x - obs.x[row], obs.y - obs.y[row]])
         near = np.hypot(d[:, 0], d[:, 1]) <= self.exp.mpc.sensing_range_m
         near[row] = False
-        d = d[near]
-        lengths = self.traffic.lengths([obs.vtype[i] for i in np.flatnonzero(near)])
-        return np.column_stack(
-            [d @ ahead, pose.road_y + d @ left, obs.speed[near], np.zeros(len(d)), lengths]
-        )
-
-
-def _gap_and_ttc(others: np.ndarray, pose: EgoPose, v: float) -> tuple[float, float]:
-    """Bumper-to-bumper gap to the nearest vehicle ahead that overlaps the ego's lateral
-    extent, and the time to collision with it (inf when not closing)."""
-    half_width = pose.lane_width_m / 2
-    rear = others[:, 0] - others[:, 4]
-    ahead = (others[:, 0] > 0) & (np.abs(others[:, 1] - pose.road_y) < half_width)
-    if not ahead.any():
-        return math.inf, math.inf
-    k = np.argmin(np.where(ahead, rear, np.inf))
-    gap = float(rear[k])
-    closing = v - others[k, 2]
-    return gap, gap / closing if closing > 0 else math.inf
+        index = np.flatnonzero(near)
+        lengths = self.traffic.lengths([obs.vtype[i] for i in index])
+        x = d[index] @ ahead - (lengths - pose.length_m) / 2
+        y = pose.road_y + d[index] @ left
+        keep = ~((x < 0) & (np.abs(y - pose.road_y) < pose.lane_width_m / 2))
+        return np.column_stack([x, y, obs.speed[index], np.zeros(len(index))])[keep]

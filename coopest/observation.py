@@ -67,6 +67,8 @@ class EgoPose:
     lane_width_m: float
     lanes: int  # lanes of the edge
     length_m: float
+    width_m: float
+    on_junction: bool  # on an internal junction lane (its lane index is not the road's)
 
     @property
     def road_y(self) -> float:

@@ -95,14 +95,15 @@ def advance(state, u, dt: float):
 
 
 def limit_to_friction_circle(ax, ay, mu, g: float = GRAVITY):
-    """(ax, ay) [m/s²] scaled down onto the friction circle |a| ≤ μ·g when outside it (eq. 24).
+    """(ax, ay) [m/s²] scaled down onto the friction circle |a| ≤ μ·g when outside it (eq. 24);
+    scalars in, floats out (arrays broadcast).
 
     The actuation limit the loop applies with the TRUE μ before commanding SUMO.
     """
     ax, ay, limit = np.asarray(ax, float), np.asarray(ay, float), np.asarray(mu, float) * g
     norm = np.hypot(ax, ay)
     scale = np.where(norm > limit, limit / np.where(norm > 0, norm, 1.0), 1.0)
-    return ax * scale, ay * scale
+    return (ax * scale)[()], (ay * scale)[()]  # [()]: a 0-d array becomes a scalar
 
 
 def longitudinal_safety_distance(vx, v_obstacle, mu_hat, lsx0: float, g: float = GRAVITY):
@@ -124,19 +125,20 @@ def keep_out_half_planes(ref_states, obstacle_xy, obstacle_vx, mu_hat, lsx0: flo
     the constraints nx·x + ny·y + nv·vx ≥ r. In (x, y) this is the tangent to the ellipse where
     the ray from its centre to the reference crosses it (so the half-plane lies outside the
     ellipse); nv ≤ 0 charges a faster plan for the longer braking distance LSx(vx) it needs
-    towards a vehicle ahead. A reference at the centre itself is taken as straight behind it.
+    towards a vehicle ahead. A reference at (within 1 µm of) the centre is taken as straight
+    behind it.
     """
     rel = ref_states[None, :, :2] - obstacle_xy  # ego relative to obstacle, (M, H, 2)
+    at_centre = np.hypot(rel[..., 0], rel[..., 1]) < 1e-6
+    rel = np.where(at_centre[..., None], [-1e-6, 0.0], rel)  # moved to just behind the centre
     vx = ref_states[None, :, 2]
-    ahead = rel[..., 0] < 0  # the obstacle is ahead of the ego
+    ahead = rel[..., 0] <= 0  # the obstacle is ahead of (or level with) the ego
     lsx = np.where(
         ahead, longitudinal_safety_distance(vx, obstacle_vx[:, None], mu_hat, lsx0), lsx0
     )
     dlsx_dvx = np.where(lsx > lsx0, vx / (mu_hat * GRAVITY), 0.0)
     qx, qy = rel[..., 0] / lsx, rel[..., 1] / lsy
     rho = np.hypot(qx, qy)
-    centre = rho < 1e-9
-    qx, qy, rho = np.where(centre, -1.0, qx), np.where(centre, 0.0, qy), np.where(centre, 1.0, rho)
     gx, gy = qx / (rho * lsx), qy / (rho * lsy)  # ∂|q|/∂(x, y, vx) at the reference
     gv = -qx * qx * dlsx_dvx / (rho * lsx)
     norm = np.hypot(gx, gy)
@@ -173,19 +175,20 @@ def min_time_to_collision(state, obstacles, length_m: float, width_m: float) -> 
 
 
 class EgoMpc:
-    """The SPEC §8 MPC, built once; :meth:`solve` once per MPC step.
+    """The SPEC §8 MPC at step Δt = `dt` [s], built once; :meth:`solve` once per MPC step.
 
-    ``y_bounds`` = (y_min, y_max) [m]: the road edges in the frame of the state's y.
+    ``y_bounds`` = (y_min, y_max) [m]: the road edges in the frame of the state's y, given here
+    or with each step (a road whose width changes: the bounds are Parameters).
     """
 
-    def __init__(self, mpc: MpcConfig, dt: float, y_bounds: tuple[float, float]):
+    def __init__(self, mpc: MpcConfig, dt: float, y_bounds: tuple[float, float] | None = None):
         if not dt > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
-        y_lo, y_hi = y_bounds[0] + mpc.road_lsy_m, y_bounds[1] - mpc.road_lsy_m
-        if not y_lo <= y_hi:
-            raise ValueError(f"road bounds {y_bounds} leave no room for road_lsy_m")
         self.config, self.dt, self.horizon = mpc, float(dt), mpc.horizon
-        self.problem, self.parameters, variables = _build_problem(mpc, self.dt, (y_lo, y_hi))
+        self.y_bounds = y_bounds
+        if y_bounds is not None:
+            self._eq28_bounds(y_bounds)  # refuse a road too narrow now rather than later
+        self.problem, self.parameters, variables = build_problem(mpc, self.dt)
         assert self.problem.is_dcp(dpp=True)
         self._data = _ClarabelData(self.problem, self.parameters, variables, mpc)
         self._plan: np.ndarray | None = None  # last planned states (H+1, 4), absolute frame
@@ -195,16 +198,18 @@ class EgoMpc:
         self._plan = None
 
     def parameter_values(
-        self, state, mu_hat: float, y_ref: float, v_ref: float, obstacles
+        self, state, mu_hat: float, y_ref: float, v_ref: float, obstacles, y_bounds=None
     ) -> dict[str, np.ndarray]:
-        """The value of every Parameter of :attr:`problem` for this step: ``x0`` (the state in
-        the problem's frame, see :func:`_build_problem`), ``mu_g``, ``y_ref``, ``v_ref`` and the
+        """The value of every Parameter of :attr:`problem` for this step (the arguments of
+        :meth:`solve`): ``x0`` (the state in the problem's frame, see :func:`build_problem`),
+        ``mu_g``, ``y_ref``, ``v_ref``, the bounds of eq. 28 ``y_min``, ``y_max`` and the
         keep-out rows ``nx``, ``ny``, ``nv``, ``r``."""
         state = np.asarray(state, float)
         if state.shape != (4,) or not np.isfinite(state).all():
             raise ValueError(f"state must be 4 finite numbers x, y, vx, vy, got {state}")
         if not (np.isfinite(mu_hat) and mu_hat > 0):
             raise ValueError(f"mu_hat must be > 0, got {mu_hat}")
+        y_min, y_max = self._eq28_bounds(self.y_bounds if y_bounds is None else y_bounds)
         ego_x = np.array([state[0], 0.0, 0.0, 0.0])
         ref = self._reference(state) - ego_x
         obstacles = self._nearest(state, obstacles) - ego_x
@@ -223,19 +228,25 @@ class EgoMpc:
             "mu_g": np.asarray(mu_hat * GRAVITY),
             "y_ref": np.asarray(float(y_ref)),
             "v_ref": np.asarray(float(v_ref)),
+            "y_min": np.asarray(y_min),
+            "y_max": np.asarray(y_max),
             "nx": rows[0],
             "ny": rows[1],
             "nv": rows[2],
             "r": rows[3],
         }
 
-    def solve(self, state, mu_hat: float, y_ref: float, v_ref: float, obstacles) -> MpcResult:
-        """One MPC step from the measured ego state [x, y, vx, vy] with friction estimate μ̂,
-        lane centre y_ref [m], reference speed v_ref [m/s] and the surrounding vehicles
-        `obstacles` (n, 4): x, y, vx, vy [m, m/s] (those beyond the sensing range, and all but
-        the nearest `max_obstacles`, are ignored). Never raises on a failed solve."""
+    def solve(
+        self, state, mu_hat: float, y_ref: float, v_ref: float, obstacles, y_bounds=None
+    ) -> MpcResult:
+        """One MPC step from the measured ego state [x, y, vx, vy] (vehicle centre, road
+        frame) with friction estimate μ̂, lane centre y_ref [m], reference speed v_ref [m/s],
+        the surrounding vehicles `obstacles` (n, 4): centre x, y, vx, vy [m, m/s], not the ego
+        (those beyond the sensing range, and all but the nearest `max_obstacles`, are ignored)
+        and the road edges `y_bounds` = (y_min, y_max) [m] (default: the constructor's; eq. 28
+        keeps road_lsy_m off them). Never raises on a failed solve."""
         start = time.perf_counter()
-        values = self.parameter_values(state, mu_hat, y_ref, v_ref, obstacles)
+        values = self.parameter_values(state, mu_hat, y_ref, v_ref, obstacles, y_bounds)
         status, solution = self._data.solve(values)
         state = np.asarray(state, float)
         if status == OPTIMAL:
@@ -247,6 +258,15 @@ class EgoMpc:
         self._plan = states
         solve_ms = 1e3 * (time.perf_counter() - start)
         return MpcResult(float(ax), float(ay), status, solve_ms, states, inputs)
+
+    def _eq28_bounds(self, y_bounds) -> tuple[float, float]:
+        """y_min + LSy_road and y_max − LSy_road [m] (eq. 28) of the road edges `y_bounds`."""
+        if y_bounds is None:
+            raise ValueError("no road bounds: give y_bounds to EgoMpc or to solve")
+        y_min, y_max = y_bounds[0] + self.config.road_lsy_m, y_bounds[1] - self.config.road_lsy_m
+        if not y_min <= y_max:
+            raise ValueError(f"road bounds {y_bounds} leave no room for road_lsy_m")
+        return float(y_min), float(y_max)
 
     def _reference(self, state: np.ndarray) -> np.ndarray:
         """Reference states (H+1, 4) to linearise about: the previous plan advanced one step
@@ -289,7 +309,7 @@ class EgoMpc:
         return states, inputs
 
 
-def _build_problem(mpc: MpcConfig, dt: float, y_range: tuple[float, float]):
+def build_problem(mpc: MpcConfig, dt: float):
     """The cvxpy problem of the module docstring, its Parameters and its variables by name.
 
     It is posed over the predicted states k = 1…H in deviations from the reference — x from the
@@ -305,6 +325,8 @@ def _build_problem(mpc: MpcConfig, dt: float, y_range: tuple[float, float]):
         "mu_g": cp.Parameter(nonneg=True, name="mu_g"),  # μ̂·g [m/s²]
         "y_ref": cp.Parameter(name="y_ref"),
         "v_ref": cp.Parameter(name="v_ref"),
+        "y_min": cp.Parameter(name="y_min"),  # road bounds less LSy_road (eq. 28)
+        "y_max": cp.Parameter(name="y_max"),
         "nx": cp.Parameter((m, h), name="nx"),
         "ny": cp.Parameter((m, h), name="ny"),
         "nv": cp.Parameter((m, h), name="nv"),
@@ -319,7 +341,7 @@ def _build_problem(mpc: MpcConfig, dt: float, y_range: tuple[float, float]):
     tan_beta, half_dt2 = np.tan(mpc.beta_max_rad), 0.5 * dt**2
     x, dy, dvx, vy, ax, ay, slack = var.values()
     vx = dvx + v_ref
-    constraints = [
+    constraints = [  # eqs. 21 and 23 with the ½·u·Δt² term
         x == at_previous_step("x", 0) + dt * (at_previous_step("dvx", 2) + v_ref) + half_dt2 * ax,
         dy == at_previous_step("dy", 1) + dt * at_previous_step("vy", 3) + half_dt2 * ay,
         dvx == at_previous_step("dvx", 2) + dt * ax,  # eq. 20
@@ -329,8 +351,8 @@ def _build_problem(mpc: MpcConfig, dt: float, y_range: tuple[float, float]):
         vx <= mpc.vx_max_mps,  # eq. 25
         vy <= tan_beta * vx,
         -vy <= tan_beta * vx,  # eq. 27
-        dy + y_ref >= y_range[0],
-        dy + y_ref <= y_range[1],  # eq. 28
+        dy + y_ref >= par["y_min"],
+        dy + y_ref <= par["y_max"],  # eq. 28
         cp.multiply(par["nx"], x[None, :])
         + cp.multiply(par["ny"], dy[None, :])
         + cp.multiply(par["nv"], dvx[None, :])
@@ -392,6 +414,9 @@ class _ClarabelData:
         settings.presolve_enable = False  # data updates need the problem as given
         settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = mpc.tol
         settings.max_iter = mpc.max_iter
+        # ≈ 30 % of the solve time; without it the statuses of 4500 random solves and the
+        # tests' 1e-5 agreement with other solvers are unchanged (regularisation stays on)
+        settings.iterative_refinement_enable = False
         self._solver = clarabel.DefaultSolver(
             sp.triu(p_full).tocsc(), q, a, b, dims_to_solver_cones(data["dims"]), settings
         )
@@ -408,7 +433,7 @@ class _ClarabelData:
 
     def _check_against_cvxpy(self, prog, parameters: dict, a_pattern) -> None:
         """The map reproduces cvxpy's own data at random values (guards against a change of
-        cvxpy's internal layout)."""
+        cvxpy's internal layout); leaves those values in the Parameters."""
         rng = np.random.default_rng(0)
         values = {name: rng.uniform(0.5, 1.5, p.shape) for name, p in parameters.items()}
         for name, value in values.items():

@@ -407,7 +407,9 @@ class SumoSimulation:
             lane_index=v.getLaneIndex(vehicle_id),
             lane_width_m=lane.getWidth(lane_id),
             lanes=self._sumo.edge.getLaneNumber(edge) if not edge.startswith(":") else 1,
+            on_junction=edge.startswith(":"),
             length_m=v.getLength(vehicle_id),
+            width_m=v.getWidth(vehicle_id),
         )
 
     def lengths(self, type_ids: Sequence[str]) -> np.ndarray:

@@ -1,7 +1,7 @@
 """Ego MPC (SPEC §8, paper eqs. 20–35): constraints, an independent solve, fallback, safety.
 
-The plant in the closed-loop tests is the MPC's own model (forward-Euler point mass), so what is
-checked is the controller, not a model mismatch.
+The plant in the closed-loop tests is the MPC's own model (the exact double integrator), so
+what is checked is the controller, not a model mismatch.
 """
 
 import dataclasses
@@ -87,25 +87,29 @@ def test_friction_circle_limit(ax, ay, mu):
 
 
 @given(
-    st.floats(-300, -1), st.floats(-6, 6), st.floats(0, 40), st.floats(0, 40), st.floats(0.1, 1.0)
+    st.floats(-300, 300), st.floats(-6, 6), st.floats(0, 40), st.floats(0, 40), st.floats(0.1, 1.0)
 )
-@settings(max_examples=60, deadline=None)
-def test_linearised_keep_out_lies_outside_the_ellipse(xr, yr, v_ref, v_obstacle, mu):
-    """At the reference speed the half-plane is tangent to the ellipse (eq. 29) and outside it:
-    every point of the ellipse violates it, the tangent point satisfies it with equality."""
+@settings(max_examples=80, deadline=None)
+def test_linearised_keep_out_lies_outside_the_keep_out(xr, yr, v_ref, v_obstacle, mu):
+    """At the reference speed the row is a half-plane tangent to the keep-out (eq. 29 with
+    LSx from eqs. 30–31 in front of the obstacle, LSx0 behind it) that leaves all of it out."""
     lsx0, lsy = 10.0, 2.0
     ref = np.array([[xr, yr, v_ref, 0.0]])
-    obstacle = np.zeros((1, 1, 2))
-    nx, ny, nv, r = (
-        a[0, 0] for a in keep_out_half_planes(ref, obstacle, np.array([v_obstacle]), mu, lsx0, lsy)
-    )
-    lsx = longitudinal_safety_distance(v_ref, v_obstacle, mu, lsx0)
-    angle = np.linspace(0, 2 * np.pi, 721)
-    inside = np.array([0.999 * lsx * np.cos(angle), 0.999 * lsy * np.sin(angle)])
-    assert (nx * inside[0] + ny * inside[1] + nv * v_ref < r).all()
-    tangent = np.array([xr / lsx, yr / lsy]) / np.hypot(xr / lsx, yr / lsy) * [lsx, lsy]
-    assert nx * tangent[0] + ny * tangent[1] + nv * v_ref == pytest.approx(r, abs=1e-9 * lsx)
-    assert nv <= 0  # a faster plan needs more room (LSx grows with vx)
+    planes = keep_out_half_planes(ref, np.zeros((1, 1, 2)), np.array([v_obstacle]), mu, lsx0, lsy)
+    nx, ny, nv, r = (a[0, 0] for a in planes)
+    front = longitudinal_safety_distance(v_ref, v_obstacle, mu, lsx0)  # ego behind the obstacle
+    angle = np.linspace(0, 2 * np.pi, 1441)
+    semi_x = np.where(np.cos(angle) <= 0, front, lsx0)
+    keep_out = 0.999 * np.array([semi_x * np.cos(angle), lsy * np.sin(angle)])
+    assert (nx * keep_out[0] + ny * keep_out[1] + nv * v_ref < r).all()
+    lsx = front if xr <= 0 else lsx0
+    q = np.array([xr / lsx, yr / lsy])
+    if np.hypot(xr, yr) > 1e-6:  # (a reference at the centre is taken as straight behind it)
+        tangent = q / np.hypot(*q) * [lsx, lsy]
+        assert nx * tangent[0] + ny * tangent[1] + nv * v_ref == pytest.approx(r, abs=1e-9 * lsx)
+    assert nv <= 0  # a faster plan needs more room in front of a vehicle (LSx grows with vx)
+    if xr > 1e-6:
+        assert nv == 0
 
 
 def lqr_inputs(state, y_ref, v_ref, config, horizon):
@@ -169,7 +173,7 @@ def assert_plan_satisfies_constraints(result, mu, y_ref, v_ref, values, config):
     if result.status != OPTIMAL:
         return
     np.testing.assert_allclose(
-        states[1:], [step(s, *u) for s, u in zip(states[:-1], inputs)], atol=TOL
+        states[1:], [step(s, *u) for s, u in zip(states[:-1], inputs, strict=True)], atol=TOL
     )
     predicted = states[1:]
     x, y, vx, vy = predicted.T
@@ -198,6 +202,7 @@ def test_every_plan_satisfies_the_constraints():
         for _ in range(2):
             values = mpc.parameter_values(state, mu, y_ref, v_ref, obstacles)
             result = mpc.solve(state, mu, y_ref, v_ref, obstacles)
+            np.testing.assert_array_equal(result.states[0], state)
             assert_plan_satisfies_constraints(result, mu, y_ref, v_ref, values, CONFIG)
             statuses.append(result.status)
             state = step(state, result.ax, result.ay)
@@ -210,9 +215,15 @@ def test_every_plan_satisfies_the_constraints():
 @pytest.mark.parametrize("solver", [cp.CLARABEL, cp.SCS])
 def test_matches_the_same_problem_through_cvxpy(solver):
     """Clarabel's native API on the updated data agrees with cvxpy's own solve (its Clarabel
-    interface, and the first-order solver SCS) on scenes with active constraints."""
+    interface, and the first-order solver SCS) on scenes with active constraints, all at tight
+    tolerances (the cost is flat along the friction circle: at loose ones they differ ≈ 1e-4)."""
     rng = np.random.default_rng(3)
-    mpc = EgoMpc(CONFIG, DT, ROAD)
+    mpc = EgoMpc(dataclasses.replace(CONFIG, tol=1e-10, max_iter=200), DT, ROAD)
+    tight = {
+        cp.CLARABEL: {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+        cp.SCS: {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 200_000},
+    }
+    atol = {cp.CLARABEL: 1e-5, cp.SCS: 1e-4}[solver]  # SCS is a first-order method
     compared = 0
     while compared < 4:
         state, mu, y_ref, v_ref, obstacles = random_scene(rng)
@@ -223,40 +234,45 @@ def test_matches_the_same_problem_through_cvxpy(solver):
             continue
         for name, value in values.items():
             mpc.parameters[name].value = value
-        options = (
-            {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 200_000} if solver == cp.SCS else {}
-        )
-        mpc.problem.solve(solver=solver, **options)
+        mpc.problem.solve(solver=solver, **tight[solver])
         assert mpc.problem.status == cp.OPTIMAL
         variables = {v.name(): v.value for v in mpc.problem.variables()}
-        tol = 1e-4 if solver == cp.SCS else 1e-6
-        np.testing.assert_allclose(result.inputs[:, 0], variables["ax"], atol=tol * 10)
-        np.testing.assert_allclose(result.inputs[:, 1], variables["ay"], atol=tol * 10)
-        np.testing.assert_allclose(result.states[1:, 2], variables["dvx"] + v_ref, atol=tol * 10)
+        np.testing.assert_allclose(result.inputs[:, 0], variables["ax"], atol=atol)
+        np.testing.assert_allclose(result.inputs[:, 1], variables["ay"], atol=atol)
+        np.testing.assert_allclose(result.states[1:, 1], variables["dy"] + y_ref, atol=atol)
+        np.testing.assert_allclose(result.states[1:, 2], variables["dvx"] + v_ref, atol=atol)
         compared += 1
 
 
-def test_infeasible_setup_falls_back_to_braking_in_lane():
-    """An obstacle at the ego's own position with a tiny μ̂: no plan can leave its keep-out."""
+@pytest.mark.parametrize(
+    ("state", "obstacles"),
+    [
+        # an obstacle at the ego's own position: no plan leaves its keep-out
+        ([100.0, 1.6, 25.0, 0.4], [[100.0, 1.6, 20.0, 0.0]]),
+        # below the road bound and moving away from it: hard infeasible (Clarabel's certificate)
+        ([100.0, 0.3, 25.0, -1.0], []),
+    ],
+)
+def test_infeasible_setup_falls_back_to_braking_in_lane(state, obstacles):
     mpc = EgoMpc(CONFIG, DT, ROAD)
-    state = np.array([100.0, 1.6, 25.0, 0.4])
-    mu = 0.01
-    result = mpc.solve(state, mu, 1.6, 30.0, np.array([[100.0, 1.6, 20.0, 0.0]]))
+    mu = 0.01  # a tiny μ̂
+    state = np.array(state)
+    result = mpc.solve(state, mu, 1.6, 30.0, np.array(obstacles))
     assert result.status == INFEASIBLE
     assert result.ax == pytest.approx(-mu * GRAVITY)
     assert np.hypot(result.ax, result.ay) <= mu * GRAVITY * (1 + 1e-12)
     assert result.solve_ms > 0
-    assert result.states.shape == (CONFIG.horizon + 1, 4) and result.inputs.shape == (
-        CONFIG.horizon,
-        2,
-    )
+    assert result.states.shape == (CONFIG.horizon + 1, 4)
+    assert result.inputs.shape == (CONFIG.horizon, 2)
     np.testing.assert_allclose(result.states[0], state)
     assert (np.diff(result.states[:, 2]) < 0).all()  # braking all along the plan
 
 
 def test_a_failed_solve_is_a_fallback():
     mpc = EgoMpc(dataclasses.replace(CONFIG, max_iter=1), DT, ROAD)
-    result = mpc.solve([0.0, 1.6, 30.0, 0.0], 0.5, 4.8, 30.0, np.array([[80.0, 1.6, 10.0, 0.0]]))
+    result = mpc.solve(
+        [0.0, 1.6, 30.0, 0.0], 0.5, 4.8, 30.0, np.array([[80.0, 1.6, 10.0, 0.0]]), ROAD
+    )
     assert result.status == FALLBACK
     assert result.ax == pytest.approx(-0.5 * GRAVITY)
     assert result.ay == 0.0
@@ -271,11 +287,11 @@ def test_fallback_stops_at_standstill_and_damps_lateral_speed():
     assert (result.states[1:, 2] >= 0).all()
 
 
-def closed_loop(mpc, state, mu, y_ref, v_ref, obstacle, steps):
+def closed_loop(mpc, state, mu, y_ref, v_ref, obstacle, road, steps):
     """Drive the model with the MPC; the states, statuses and the obstacle positions."""
     states, statuses, obstacles = [np.array(state, float)], [], [np.array(obstacle, float)]
     for _ in range(steps):
-        result = mpc.solve(states[-1], mu, y_ref, v_ref, obstacles[-1][None])
+        result = mpc.solve(states[-1], mu, y_ref, v_ref, obstacles[-1][None], road)
         statuses.append(result.status)
         states.append(step(states[-1], result.ax, result.ay))
         obstacles.append(obstacles[-1] + DT * np.r_[obstacles[-1][2:], 0.0, 0.0])
@@ -289,10 +305,10 @@ def test_stopped_obstacle_ahead_is_avoided(mu, distance, road, y0):
     behind it (one-lane road) or passes it, and never enters its keep-out (eqs. 29–31 at the
     ego's actual speed)."""
     config = CONFIG
-    mpc = EgoMpc(config, DT, road)
+    mpc = EgoMpc(config, DT)  # the road comes with each step
     assert distance > longitudinal_safety_distance(30.0, 0.0, mu, config.lsx0_m)
     states, statuses, obstacles = closed_loop(
-        mpc, [0.0, y0, 30.0, 0.0], mu, y0, 30.0, [distance, y0, 0.0, 0.0], 250
+        mpc, [0.0, y0, 30.0, 0.0], mu, y0, 30.0, [distance, y0, 0.0, 0.0], road, 250
     )
     assert set(statuses) == {OPTIMAL}
     xr, yr = (states[:, :2] - obstacles[:, :2]).T
@@ -334,10 +350,28 @@ def test_only_the_nearest_obstacles_in_sensing_range_count():
     np.testing.assert_array_equal(free["r"], -1.0)  # the slot is inactive: 0 ≥ −1
 
 
+def test_road_bounds_per_step_override_the_constructor():
+    """The road narrows from three lanes to one: the same controller keeps the ego in it."""
+    mpc = EgoMpc(CONFIG, DT, ROAD)
+    state, one_lane = np.array([0.0, 1.6, 30.0, 0.0]), (0.0, 3.2)
+    wide = mpc.solve(state, 0.8, 8.0, 30.0, NO_OBSTACLES)  # the reference lane is lane 2
+    assert wide.states[:, 1].max() > 3.2 - CONFIG.road_lsy_m + 0.1
+    mpc.reset()
+    narrow = mpc.solve(state, 0.8, 8.0, 30.0, NO_OBSTACLES, one_lane)
+    assert narrow.status == OPTIMAL
+    assert narrow.states[:, 1].max() <= 3.2 - CONFIG.road_lsy_m + TOL
+    with pytest.raises(ValueError, match="no road bounds"):
+        EgoMpc(CONFIG, DT).solve(state, 0.8, 1.6, 30.0, NO_OBSTACLES)
+    with pytest.raises(ValueError, match="no room"):
+        EgoMpc(CONFIG, DT, (0.0, 1.5))
+
+
 @pytest.mark.parametrize("horizon", [1, 5])
 def test_short_horizons_build_and_solve(horizon):
     mpc = EgoMpc(dataclasses.replace(CONFIG, horizon=horizon), DT, ROAD)
-    result = mpc.solve([0.0, 1.6, 30.0, 0.0], 0.8, 1.6, 30.0, np.array([[200.0, 1.6, 30.0, 0.0]]))
+    result = mpc.solve(
+        [0.0, 1.6, 30.0, 0.0], 0.8, 1.6, 30.0, np.array([[200.0, 1.6, 30.0, 0.0]]), ROAD
+    )
     assert result.status == OPTIMAL
     assert result.inputs.shape == (horizon, 2)
 
