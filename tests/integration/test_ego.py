@@ -10,7 +10,8 @@ EGO = [
     "--set", "scenario.lateral_resolution_m=0.4", "--set", "ego.enabled=true",
     "--set", 'ego.route=["e0", "e1", "e2"]', "--set", "ego.lane=1",
     "--set", "ego.depart_speed_mps=25", "--set", "ego.v_ref_mps=30",
-    "--set", "fleet.density_veh_per_km=1", "--set", 'road.segments=[{edge = "e3", surface = "dry"}]',
+    "--set", "fleet.density_veh_per_km=1",
+    "--set", 'road.segments=[{edge = "e3", surface = "dry"}]',
 ]  # fmt: skip
 
 
