@@ -13,11 +13,9 @@ import math
 import numpy as np
 
 from coopest.config import Experiment
-from coopest.observation import EgoPose, Observation
+from coopest.observation import EGO_ID, OBSTACLE_ID, EgoPose, Observation
 from coopest.physics.wheel import GRAVITY
 
-EGO_ID = "ego"
-OBSTACLE_ID = "obstacle"
 EGO_VTYPE = "coopest_ego"
 DRY_MU = 0.8  # mpc.mu_source = "dry" (SPEC §8)
 
@@ -35,7 +33,7 @@ class Ego:
         self._mpc = mpc
         self.controller = mpc.EgoMpc(exp.mpc, dt)
         self.inserted = False
-        self.obstacle_placed = not self.cfg.obstacle_edge
+        self.obstacle_held = not self.cfg.obstacle_edge
         self.prev_y: float | None = None
         self.prev_pose: EgoPose | None = None
         self.lane = self.cfg.lane  # the lane whose centre is y_ref
@@ -53,20 +51,14 @@ class Ego:
             "ego_mu_source": self.exp.mpc.mu_source,
         }
 
-    def before_step(self, t_next: float) -> None:
-        """Insert the obstacle at the start and the ego at its departure time."""
+    def before_step(self, t_next: float, present: tuple[str, ...]) -> None:
+        """Hold the obstacle (inserted by the adapter at t = 0) at its speed in its lane once
+        it is there, and insert the ego at its departure time."""
         cfg, traffic = self.cfg, self.traffic
-        if not self.obstacle_placed:
-            traffic.insert_vehicle(
-                OBSTACLE_ID,
-                (cfg.obstacle_edge,),
-                depart_pos=cfg.obstacle_pos_m,
-                depart_speed=cfg.obstacle_speed_mps,
-                lane=cfg.obstacle_lane,
-            )
+        if not self.obstacle_held and OBSTACLE_ID in present:
             traffic.set_speed(OBSTACLE_ID, cfg.obstacle_speed_mps)
             traffic.set_lane_change_mode(OBSTACLE_ID, 0)
-            self.obstacle_placed = True
+            self.obstacle_held = True
         if not self.inserted and t_next >= cfg.depart_s - 1e-9:
             route = cfg.route or traffic.main_route()
             traffic.copy_vtype("DEFAULT_VEHTYPE", EGO_VTYPE, cfg.max_speed_lat_mps)

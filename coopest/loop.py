@@ -21,9 +21,10 @@ from tqdm import tqdm
 from coopest.checks import steps_per
 from coopest.config import Experiment
 from coopest.consensus.cooperation import Cooperation
-from coopest.ego import EGO_ID, Ego
+from coopest.ego import Ego
 from coopest.fleet import Fleet
 from coopest.network.radio import Radio
+from coopest.observation import EGO_ID
 from coopest.onboard import Onboard
 from coopest.recording import (
     EDGES_SCHEMA,
@@ -84,6 +85,7 @@ class CoSimulation:
             self.ego_every = steps_per(1.0 / exp.mpc.rate_hz, self.dt, "mpc.rate_hz")
         self.mu_s = exp.tyre.mu_s
         self.step_index = 0
+        self._present: tuple[str, ...] = ()  # vehicle ids of the last observation
         self.collisions = 0
         self.vehicles_seen: set[str] = set()
         self._finished = {k: [] for k in ("je_local", "je_coop", "je_mu_local", "je_mu_coop")}
@@ -138,7 +140,7 @@ class CoSimulation:
         k = self.step_index
         clock = time.perf_counter
         if self.ego is not None:
-            self.ego.before_step((k + 1) * self.dt)
+            self.ego.before_step((k + 1) * self.dt, self._present)
         tick = clock()
         obs = self.traffic.step()
         t = obs.t
@@ -146,6 +148,7 @@ class CoSimulation:
         tock = clock()
         self.timings["sumo"] += tock - tick
         obs_row = {v: i for i, v in enumerate(obs.ids)}
+        self._present = obs.ids
         self._sync_fleet(obs, obs_row)
         self.collisions += len(obs.collisions)
 

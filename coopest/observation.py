@@ -10,6 +10,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+# Vehicles that coopest itself puts into a scenario
+EGO_ID = "ego"
+OBSTACLE_ID = "obstacle"
+
 
 class Collision(NamedTuple):
     """One collision reported by SUMO in the last step."""

@@ -35,7 +35,7 @@ from traci.exceptions import FatalTraCIError, TraCIException
 
 from coopest.config import Experiment, ScenarioConfig, friction_of
 from coopest.errors import BadInput
-from coopest.observation import Collision, EgoPose, Observation
+from coopest.observation import OBSTACLE_ID, Collision, EgoPose, Observation
 from coopest.physics.wheel import GRAVITY
 from coopest.road import RoadTruth
 from coopest.sim import nets
@@ -117,6 +117,8 @@ class SumoSimulation:
         if s.ring_length_m and (s.net != "ring" or s.net_file or s.sumocfg):
             raise BadInput("scenario.ring_length_m: only for net = ring (no net_file, no sumocfg)")
         if s.sumocfg is not None:
+            if self.exp.ego.enabled and self.exp.ego.obstacle_edge:
+                raise BadInput("ego.obstacle_edge: not available with scenario.sumocfg")
             return s.sumocfg, _net_of_sumocfg(s.sumocfg), None
         if s.net_file is not None:
             net = s.net_file
@@ -134,7 +136,27 @@ class SumoSimulation:
             self.workdir / "demand.rou.xml",
             self.exp.road.brake_margin,
         )
-        return net, net, demand.route_file
+        return net, net, self._with_obstacle(demand.route_file)
+
+    def _with_obstacle(self, routes: Path) -> Path | str:
+        """The route files: the generated demand, plus the experiment's obstacle (a vehicle
+        stopped or slow in the ego's way) in a file of its own. It is inserted at t = 0 with
+        SUMO's insertion checks off: on ice no follower could stop for a standing vehicle, so
+        SUMO would otherwise refuse to insert it for ever."""
+        ego = self.exp.ego
+        if not (ego.enabled and ego.obstacle_edge):
+            return routes
+        obstacle = self.workdir / "obstacle.rou.xml"
+        obstacle.write_text(
+            "<routes>\n"
+            f'  <vehicle id="{OBSTACLE_ID}" depart="0" departLane="{ego.obstacle_lane}" '
+            f'departPos="{ego.obstacle_pos_m:g}" departSpeed="{ego.obstacle_speed_mps:g}" '
+            'insertionChecks="none">\n'
+            f'    <route edges="{ego.obstacle_edge}"/>\n'
+            "  </vehicle>\n</routes>\n",
+            encoding="utf-8",
+        )
+        return f"{routes},{obstacle}"
 
     def _start(self):
         os.environ["SUMO_HOME"] = str(nets.SUMO_HOME)  # SUMO finds its XML schemata there
@@ -454,7 +476,11 @@ class SumoSimulation:
 
 
 def sumo_command(
-    s: ScenarioConfig, net_file: Path, routes: Path | None, log_file: Path, gui: bool = False
+    s: ScenarioConfig,
+    net_file: Path,
+    routes: Path | str | None,
+    log_file: Path,
+    gui: bool = False,
 ) -> list[str]:
     """The SUMO command line of a run, built explicitly: the scenario (a .sumocfg, or the
     network and the generated routes), then what coopest owns (step length, seed, collision
