@@ -88,6 +88,7 @@ class CoSimulation:
         self._present: tuple[str, ...] = ()  # vehicle ids of the last observation
         self.collisions = 0
         self.vehicles_seen: set[str] = set()
+        self._unconnected: set[str] = set()  # drawn unconnected: never join (SPEC §2 roles)
         self._finished = {k: [] for k in ("je_local", "je_coop", "je_mu_local", "je_mu_coop")}
         self._sq = {"local": 0.0, "coop": 0.0}
         self._exposure = 0.0
@@ -114,13 +115,16 @@ class CoSimulation:
             if gone:
                 self._finished[name].extend(fleet[name][fleet.rows(gone)].tolist())
         fleet.remove(gone)
-        new = [v for v in obs.ids if v not in self.vehicles_seen]
-        self.vehicles_seen.update(new)
+        # new, or back from a teleport (a returning vehicle starts again from the prior)
+        new = [v for v in obs.ids if v not in fleet and v not in self._unconnected]
         if not new:
             return
+        self.vehicles_seen.update(new)
         draw = connected_share_draw(new, self.exp.scenario.seed)
         penetration = self.exp.fleet.penetration
-        joining = [v for v, u in zip(new, draw, strict=True) if u < penetration or v == EGO_ID]
+        connected = [u < penetration or v == EGO_ID for v, u in zip(new, draw, strict=True)]
+        self._unconnected.update(v for v, c in zip(new, connected, strict=True) if not c)
+        joining = [v for v, c in zip(new, connected, strict=True) if c]
         if not joining:
             return
         idx = np.fromiter((obs_row[v] for v in joining), dtype=np.int64)
