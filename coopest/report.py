@@ -17,10 +17,12 @@ interval `record.interval_s` (the summary's Je and RMSE are integrated every SUM
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
 import tomllib
+import typing
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -32,12 +34,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from coopest import config
 from coopest.errors import BadInput
 
 TOLERANCE = 0.10  # relative band of "converged" (SPEC §10: time to within 10 %)
 MAX_AGENTS_SHOWN = 10  # vehicles drawn in the per-agent figure (paper Fig. 4)
 BANKS = (("local", "local (LSPI)"), ("coop", "cooperative"))
 DPI = 110
+TTC_SHOWN_S = 20.0  # the ego figure draws the time to collision up to this
 MIN_SURFACE_SHARE = 0.01  # surfaces with fewer of the rows (junction lanes) get no panel
 
 
@@ -176,6 +180,12 @@ class Run:
         if has_net:
             sent = net["delivered"] + net["dropped"]
             out["delivered_share"] = float(net["delivered"].sum() / max(sent.sum(), 1))
+        ego = self.ego
+        if ego is not None and not ego.empty:
+            out["ego_collided"] = float(ego["collision"].astype(bool).any())
+            out["ego_min_ttc_s"] = float(ego["ttc"].min())
+            out["ego_rmse_mu_hat"] = float(np.sqrt(((ego["mu_hat"] - ego["mu_true"]) ** 2).mean()))
+            out["ego_infeasible"] = float((ego["status"].astype(str) != "optimal").sum())
         return out
 
 
@@ -326,12 +336,15 @@ def fig_ego(run: Run, path: Path) -> str:
     a.set_xlabel("x [m]")
     a.set_ylabel("y [m]")
     a.set_title("ego trajectory")
-    b.plot(ego["t"], ego["min_gap"], label="min gap [m]")
-    ttc = ego["ttc"].where(np.isfinite(ego["ttc"]))
-    b.plot(ego["t"], ttc, label="time to collision [s]")
+    b.plot(ego["t"], ego["min_gap"], color="C0")
+    b.axhline(0.0, color="k", lw=0.6)
     b.set_xlabel("time t [s]")
-    b.set_ylabel("gap [m] / TTC [s]")
-    b.legend(fontsize=8)
+    b.set_ylabel("minimum gap [m]", color="C0")
+    b2 = b.twinx()
+    b2.plot(ego["t"], ego["ttc"].where(ego["ttc"] <= TTC_SHOWN_S), color="C1", lw=1.0)
+    b2.set_ylim(0, TTC_SHOWN_S)
+    b2.set_ylabel(f"time to collision [s] (≤ {TTC_SHOWN_S:g} s shown)", color="C1")
+    b.set_title("gap to the nearest vehicle and time to collision")
     sources = ", ".join(sorted(set(ego["mu_source"].astype(str))))
     c.plot(ego["t"], ego["mu_hat"], label=f"μ̂ used by the MPC ({sources})")
     c.plot(ego["t"], ego["mu_true"], label="μ_true under the ego")
@@ -446,7 +459,7 @@ def run_report(folder: Path) -> Path:
     for title, name in figures:
         lines += [f"### {title}", "", f"![{title}]({name})", ""]
     path = folder / "report.md"
-    path.write_text("\n".join(lines), encoding="utf-8")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 
 
@@ -465,8 +478,23 @@ def _axes(folder: Path, table: pd.DataFrame) -> list[list[str]]:
     return [[c] for c in cols[cols.index("point") + 1 : cols.index("replicate")]]
 
 
-def _label(keys: list[str]) -> str:
-    return " / ".join(k.split(".")[-1] for k in keys)
+def _unit(key: str) -> str:
+    """The unit of a dotted experiment key ("" when it has none or is unknown)."""
+    cls: type = config.Experiment
+    *sections, name = key.split(".")
+    for section in sections:
+        hints = typing.get_type_hints(cls)
+        if section not in hints or not dataclasses.is_dataclass(hints[section]):
+            return ""
+        cls = hints[section]
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    return fields[name].metadata.get("unit", "") if name in fields else ""
+
+
+def _label(keys: list[str], units: bool = True) -> str:
+    """An axis label: the last part of each key, with its unit (no brackets: `units=False`)."""
+    parts = [k.split(".")[-1] + (f" [{_unit(k)}]" if units and _unit(k) else "") for k in keys]
+    return " / ".join(parts)
 
 
 def _axis_values(frame: pd.DataFrame, keys: list[str]) -> pd.Series:
@@ -667,7 +695,7 @@ def sweep_report(folder: Path) -> Path:
         f"# Sweep report: {name}",
         "",
         f"Folder `{folder}`: {len(table)} runs, {len(table) - len(failed)} ok, "
-        f"{len(failed)} failed; swept: {', '.join(_label(a) for a in axes) or 'nothing'} "
+        f"{len(failed)} failed; swept: {', '.join(_label(a, False) for a in axes) or 'nothing'} "
         f"over {table['replicate'].nunique() if len(table) else 0} seeds.",
         "",
     ]
@@ -682,9 +710,9 @@ def sweep_report(folder: Path) -> Path:
         if "mpc.mu_source" in keys:
             lines += _mu_source_table(data)
         for i, axis in enumerate(axes):
-            slug = re.sub(r"[^A-Za-z0-9]+", "_", _label(axis)).strip("_")
+            slug = "_".join(k.split(".")[-1] for k in axis)
             png = fig_versus(data, axis, axes[:i] + axes[i + 1 :], folder / f"versus_{slug}.png")
-            title = f"Error, Je, convergence time and contraction versus {_label(axis)}"
+            title = f"Error, Je, convergence time and contraction versus {_label(axis, False)}"
             figures.append((title, png))
         if data["mean_degree"].notna().any():
             png = fig_degree(data, axes[0] if axes else [], folder / "error_vs_degree.png")
@@ -697,32 +725,38 @@ def sweep_report(folder: Path) -> Path:
     for title, png in figures:
         lines += [f"### {title}", "", f"![{title}]({png})", ""]
     path = folder / "report.md"
-    path.write_text("\n".join(lines), encoding="utf-8")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 
 
 def _mu_source_table(data: pd.DataFrame) -> list[str]:
-    """The ego's safety and the MPC's cost per μ̂ source (summary keys, over every run)."""
+    """The ego's safety and the MPC per μ̂ source (over every run of the source)."""
     rows = []
     for source, g in data.groupby("mpc.mu_source", sort=False):
+        ego = g.reindex(
+            columns=["ego_collided", "ego_min_ttc_s", "ego_rmse_mu_hat", "ego_infeasible"]
+        )
         rows.append(
             [
                 source,
                 len(g),
-                int(g["collisions"].sum()),
-                int((g["collisions"] > 0).sum()),
+                int(ego["ego_collided"].sum()),
                 g["min_gap_m"].min(),
                 g["min_gap_m"].mean(),
+                ego["ego_min_ttc_s"].min(),
                 int(g["friction_violations"].sum()),
+                ego["ego_rmse_mu_hat"].mean(),
+                int(ego["ego_infeasible"].sum()),
                 g["mpc_solve_ms_p50"].mean(),
                 g["mpc_solve_ms_p95"].mean(),
-                g["rmse_mu_coop"].mean(),
+                int(g["collisions"].sum()),
             ]
         )
     header = [
-        "μ source", "runs", "collisions", "runs with a collision", "min gap [m] (min)",
-        "min gap [m] (mean)", "friction violations", "solve p50 [ms]", "solve p95 [ms]",
-        "RMSE μ̂ coop",
+        "μ source", "runs", "runs where the ego collided", "ego min gap [m] (min)",
+        "ego min gap [m] (mean)", "ego min TTC [s]", "friction-circle violations",
+        "RMSE of the ego's μ̂ [-]", "MPC steps not optimal", "solve p50 [ms]", "solve p95 [ms]",
+        "all collisions (any vehicle)",
     ]  # fmt: skip
     return ["## μ-source comparison", "", *_md_table(header, rows), ""]
 

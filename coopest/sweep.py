@@ -61,7 +61,6 @@ SWEEP_TABLE = "sweep"  # sweep.parquet and sweep.csv
 SWEEP_CONFIG = "sweep.toml"  # the resolved experiment, [sweep] included
 CRASH_ENV = "COOPEST_TEST_CRASH_AT"
 WALL_COLUMNS = ("wall_s", "real_time_factor")  # the only columns that vary between repeats
-HEAD_COLUMNS = ("run", "point", "replicate", "seed", "status", "error", "run_dir")
 _SEED_MASK = 0x7FFFFFFF
 
 
@@ -144,17 +143,48 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
     timeout = task["timeout_s"] or None
     stdin = json.dumps({"toml": task["toml"], "argv": task["argv"]})
     cmd = [sys.executable, "-m", "coopest.sweep", str(folder)]
+    env = _point_environment()
     try:
-        proc = subprocess.run(cmd, input=stdin, capture_output=True, text=True, timeout=timeout)
+        proc = subprocess.run(
+            cmd, input=stdin, capture_output=True, text=True, timeout=timeout, env=env
+        )
     except subprocess.TimeoutExpired:
         error = f"timed out after {task['timeout_s']:g} s (sweep.timeout_s)"
     else:
         if proc.returncode == 0:
-            summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
-            return {"status": "ok", "error": "", "summary": summary}
+            return {"status": "ok", "error": "", "summary": _read_summary(folder)}
         error = _process_error(proc)
     remove_partial(runs, task["run_id"])
+    return _failed(error)
+
+
+def _failed(error: str) -> dict[str, Any]:
     return {"status": "failed", "error": error, "summary": {}}
+
+
+def _point_environment() -> dict[str, str]:
+    """The environment of a point process: this process's, except, on a Dask worker, the
+    variables its nanny set for the worker alone (`distributed.nanny.pre-spawn-environ`:
+    MALLOC_TRIM_THRESHOLD_ = 65536 and single-threaded BLAS). They tune the worker's own memory
+    use; inherited, the trim threshold slows a SUMO run by ≈ 10 % on a small VM, so a point
+    would run slower on Dask than locally."""
+    env = dict(os.environ)
+    try:
+        from distributed import get_worker
+
+        get_worker()
+    except (ImportError, ValueError):  # not on a Dask worker
+        return env
+    import dask
+
+    for key, value in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items():
+        if env.get(key) == str(value):
+            del env[key]
+    return env
+
+
+def _read_summary(folder: Path) -> dict[str, Any]:
+    return json.loads((folder / "summary.json").read_text(encoding="utf-8"))
 
 
 def _process_error(proc: subprocess.CompletedProcess) -> str:
@@ -316,10 +346,6 @@ def run_sweep(
     return out, table
 
 
-def _read_summary(folder: Path) -> dict[str, Any]:
-    return json.loads((folder / "summary.json").read_text(encoding="utf-8"))
-
-
 Runner = Callable[[list[dict]], Iterable[tuple[str, dict]]]
 
 
@@ -344,28 +370,24 @@ def _dask_runner(address: str) -> Runner:
     from dask.distributed import Client
     from dask.distributed import as_completed as dask_completed
 
-    try:
-        client = Client(address, timeout="20s", set_as_default=False)
+    try:  # connect timeout: Dask's distributed.comm.timeouts.connect
+        client = Client(address, set_as_default=False)
     except (OSError, ValueError, TypeError) as exc:
         raise BadInput(f"--scheduler {address}: cannot connect ({exc})") from None
 
     def submit(tasks: list[dict]) -> Iterable[tuple[str, dict]]:
         token = uuid.uuid4().hex[:8]
         with client:
-            futures = {
-                client.submit(run_point, task, key=f"coopest-{task['run_id']}-{token}"): task[
-                    "run_id"
-                ]
-                for task in tasks
-            }
+            futures = {}
+            for task in tasks:
+                key = f"coopest-{task['run_id']}-{token}"
+                futures[client.submit(run_point, task, key=key)] = task["run_id"]
             try:
-                for future in dask_completed(futures):
+                for future in dask_completed(futures, loop=client.loop):
                     try:
                         result = future.result()
                     except Exception as exc:  # the Dask worker itself died (KilledWorker) …
-                        message = " ".join(str(exc).split())
-                        result = {"status": "failed", "error": f"{type(exc).__name__}: {message}"}
-                        result["summary"] = {}
+                        result = _failed(f"{type(exc).__name__}: {' '.join(str(exc).split())}")
                     yield futures[future], result
             finally:
                 client.cancel(list(futures))
@@ -395,7 +417,7 @@ def sweep_table(points: list[Point], results: dict[str, dict], experiment: str) 
                 "status": result["status"],
                 "error": result["error"],
                 "run_dir": f"{RUNS_DIR}/{p.run_id}",
-                **{"experiment": experiment},
+                "experiment": experiment,
                 **{k: v for k, v in summary.items() if k != "seed"},
             }
         )
