@@ -89,26 +89,16 @@ def native_loop(mpc: EgoMpc, steps: int):
     return times, cpu_times, statuses, recorded
 
 
-def cvxpy_replay(problem: cp.Problem, parameters: dict, recorded, **options):
+def cvxpy_replay(config: MpcConfig, recorded, rebuild: bool = False, **options):
     """The recorded steps through problem.solve: parameter values time + setting them +
-    solve [ms], and the statuses."""
+    solve [ms] (+ building the cvxpy problem when `rebuild`: every step anew), and the
+    statuses."""
     times, statuses = [], []
+    problem, parameters, _ = build_problem(config, DT)
     for values, values_ms in recorded:
         start = time.perf_counter()
-        for name, value in values.items():
-            parameters[name].value = value
-        problem.solve(solver=cp.CLARABEL, **options)
-        times.append(values_ms + 1e3 * (time.perf_counter() - start))
-        statuses.append(problem.status)
-    return times, statuses
-
-
-def rebuild_replay(config: MpcConfig, recorded, **options):
-    """The recorded steps, building the cvxpy problem anew every step."""
-    times, statuses = [], []
-    for values, values_ms in recorded:
-        start = time.perf_counter()
-        problem, parameters, _ = build_problem(config, DT)
+        if rebuild:
+            problem, parameters, _ = build_problem(config, DT)
         for name, value in values.items():
             parameters[name].value = value
         problem.solve(solver=cp.CLARABEL, **options)
@@ -123,19 +113,12 @@ def bench(steps: int, rebuild_steps: int, horizon: int) -> list[dict]:
     tolerances = {"tol_gap_abs": config.tol, "tol_gap_rel": config.tol, "tol_feas": config.tol}
     times, cpu_times, statuses, recorded = native_loop(mpc, steps)
     records = [summary("native", times, statuses), summary("native_cpu", cpu_times, statuses)]
-    problem, parameters, _ = build_problem(config, DT)
-    records.append(
-        summary(
-            "cvxpy", *cvxpy_replay(problem, parameters, recorded, warm_start=False, **tolerances)
-        )
-    )
-    problem, parameters, _ = build_problem(config, DT)
-    warm = cvxpy_replay(
-        problem, parameters, recorded, warm_start=True, presolve_enable=False, **tolerances
-    )
+    cold = cvxpy_replay(config, recorded, warm_start=False, **tolerances)
+    records.append(summary("cvxpy", *cold))
+    warm = cvxpy_replay(config, recorded, warm_start=True, presolve_enable=False, **tolerances)
     records.append(summary("cvxpy_warm", *warm))
     if rebuild_steps:
-        rebuilt = rebuild_replay(config, recorded[:rebuild_steps], **tolerances)
+        rebuilt = cvxpy_replay(config, recorded[:rebuild_steps], rebuild=True, **tolerances)
         records.append(summary("rebuild", *rebuilt))
     return records
 
