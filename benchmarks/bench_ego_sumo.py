@@ -5,13 +5,14 @@ same ring without the ego (target of model.md §14: within 1.2×).
     .venv/bin/python benchmarks/bench_ego_sumo.py [--vehicles 100 1000] [--steps 200] [--pairs 5]
                                                   [--set KEY=VALUE ...]
 
-Each measurement is a fresh process on `coopest bench`'s ring: the bench's warm-up, then
-blocks of bare `simulationStep` calls, the median over blocks. With the ego, SUMO runs with
-the ego's options (`--lanechange.duration`) and the ego is inserted at t = 0 as the loop
-inserts it (its vType, speed and lane-change modes); SUMO then drives it (the MPC's commands
-are the loop's cost, not SUMO's). With and without the ego alternate pair by pair, so that the noise of a shared machine hits both alike; the ratio of
-each pair and the median over the pairs are printed, one JSON record per fleet size.
-`--set ego.lateral="sublane"` measures what the sublane model would cost instead.
+Each measurement is `coopest bench`'s bare-SUMO measurement in a fresh process (its warm-up,
+then blocks of bare `simulationStep` calls, the median over blocks). With the ego, SUMO runs
+with the ego's options (`--lanechange.duration`) and the ego is inserted at t = 0 as the loop
+inserts it; SUMO then drives it (the MPC's commands are the loop's cost, not SUMO's). With
+and without the ego alternate pair by pair, so that the noise of a shared machine hits both
+alike; the ratio of each pair and the median over the pairs are printed, one JSON record per
+fleet size. `--set ego.lateral="sublane" --set scenario.lateral_resolution_m=0.8` measures
+what the sublane model would cost instead.
 """
 
 from __future__ import annotations
@@ -20,37 +21,10 @@ import argparse
 import json
 import multiprocessing as mp
 import statistics
-import tempfile
-import time
-from pathlib import Path
 
-from coopest.bench import bench_experiment, machine
+from coopest.bench import machine, measure_bare
 
 BLOCKS, WARMUP = 5, 100
-
-
-def bare_ms_per_step(vehicles: int, steps: int, ego: bool, overrides: tuple[str, ...]) -> float:
-    """Median ms per bare `simulationStep` on the bench ring, with or without the ego."""
-    from coopest.ego import Ego
-    from coopest.sim.sumo import SumoSimulation
-
-    exp = bench_experiment(vehicles, steps, BLOCKS, WARMUP, ego, overrides)
-    with tempfile.TemporaryDirectory(prefix="coopest-bench-") as work:
-        sim = SumoSimulation(exp, Path(work) / "sumo")
-        try:
-            if ego:
-                Ego(exp, sim, exp.scenario.step_length_s).before_step(0.0, ())
-            for _ in range(WARMUP):
-                sim.bare_step()
-            blocks = []
-            for _ in range(BLOCKS):
-                t0 = time.perf_counter()
-                for _ in range(steps):
-                    sim.bare_step()
-                blocks.append((time.perf_counter() - t0) / steps * 1e3)
-        finally:
-            sim.close()
-    return statistics.median(blocks)
 
 
 def measure(vehicles: int, steps: int, pairs: int, overrides: tuple[str, ...]) -> dict:
@@ -59,8 +33,8 @@ def measure(vehicles: int, steps: int, pairs: int, overrides: tuple[str, ...]) -
     for _ in range(pairs):
         for ego, into in ((True, with_ego), (False, without)):
             with ctx.Pool(1) as pool:
-                args = (vehicles, max(1, steps // BLOCKS), ego, overrides)
-                into.append(pool.apply(bare_ms_per_step, args))
+                args = (vehicles, max(1, steps // BLOCKS), BLOCKS, WARMUP, ego, overrides)
+                into.append(pool.apply(measure_bare, args))
     ratios = [a / b for a, b in zip(with_ego, without, strict=True)]
     return {
         "vehicles": vehicles,

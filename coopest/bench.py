@@ -10,8 +10,9 @@ process (one libsumo per process). After a warm-up, blocks of bare `simulationSt
 alternate with blocks of full loop steps, so that the noise of a shared machine hits both alike;
 the medians over blocks are reported. A bare step measured in the same process flatters a slow
 SUMO run, so every fleet size also runs bare SUMO alone in a separate process on the same ring
-and demand (no ego, no coopest loop): `sumo_separate_ms_per_step` and `ratio_separate`. Each
-record names the machine it was measured on.
+and demand (the ego inserted as the loop inserts it and then driven by SUMO, no coopest loop):
+`sumo_separate_ms_per_step` and `ratio_separate`. Each record names the machine it was measured
+on.
 """
 
 from __future__ import annotations
@@ -82,17 +83,22 @@ def machine() -> dict:
     }
 
 
-def _measure_bare(
+def measure_bare(
     vehicles: int, steps: int, blocks: int, warmup: int, ego: bool, overrides: tuple[str, ...]
 ) -> float:
     """Median ms per `simulationStep` of SUMO alone on the bench ring, in this (fresh) process,
-    after as many steps as the loop's measurement had run before its own timed blocks."""
+    after as many steps as the loop's measurement had run before its own timed blocks. With
+    `ego`, SUMO runs with the ego's options and the ego is inserted at t = 0 as the loop inserts
+    it (its vType, speed and lane-change modes); SUMO then drives it."""
+    from coopest.ego import Ego
     from coopest.sim.sumo import SumoSimulation
 
     exp = bench_experiment(vehicles, steps, blocks, warmup, ego, overrides)
     with tempfile.TemporaryDirectory(prefix="coopest-bench-") as work:
         sim = SumoSimulation(exp, Path(work) / "sumo")
         try:
+            if ego:
+                Ego(exp, sim, exp.scenario.step_length_s).before_step(0.0, ())
             for _ in range(warmup):
                 sim.bare_step()
             bare = []
@@ -177,7 +183,7 @@ def run_bench(
         with ctx.Pool(1) as pool:
             record = pool.apply(_measure, args)
         with ctx.Pool(1) as pool:
-            separate = pool.apply(_measure_bare, args)
+            separate = pool.apply(measure_bare, args)
         record["sumo_separate_ms_per_step"] = separate
         record["ratio_separate"] = record["total_ms_per_step"] / separate
         record["machine"] = machine()

@@ -113,7 +113,8 @@ class _Cells(NamedTuple):
     claim_source: np.ndarray  # (slots, columns, F + 1) their sources (-1: none)
     since: np.ndarray  # (slots, columns) the (F + 2)-th newest claim [s]
     robust: np.ndarray  # (slots, columns, ROBUST_SUMS) robust sums (trimming only)
-    changed: np.ndarray  # (slots, columns) bool: the robust sums need computing again
+    changed: np.ndarray  # (columns, width) uint64: per cell the holders (a bitset) whose robust
+    #                      sums need computing again
     held: np.ndarray  # (slots,) int64: entries per holder
     column_head: np.ndarray  # (columns,) int64: the newest row of each cell (-1: none)
     column_changed: np.ndarray  # (columns,) bool: some holder's robust sums there changed
@@ -138,7 +139,7 @@ def _empty_rows(capacity: int, width: int) -> dict[str, np.ndarray]:
     }
 
 
-_PER_COLUMN = ("column_head", "column_changed")  # per cell, not per holder
+_PER_COLUMN = ("column_head", "column_changed", "changed")  # per cell, not per holder
 
 
 def _empty_cells(slots: int, columns: int, depth: int) -> dict[str, np.ndarray]:
@@ -152,7 +153,7 @@ def _empty_cells(slots: int, columns: int, depth: int) -> dict[str, np.ndarray]:
         "claim_source": np.full((slots, columns, depth), -1, dtype=np.int64),
         "since": np.full((slots, columns), NOT_SINCE),
         "robust": np.zeros((slots, robust_columns, ROBUST_SUMS)),
-        "changed": np.zeros((slots, robust_columns), dtype=bool),
+        "changed": np.zeros((robust_columns, bits.words_for(slots)), dtype=np.uint64),
         "held": np.zeros(slots, dtype=np.int64),
         "column_head": np.full(columns, -1, dtype=np.int64),
         "column_changed": np.zeros(robust_columns, dtype=bool),
@@ -241,8 +242,8 @@ def _account(r: _Rows, p: _Cells, row, slot, sign, t_ref, half_life_s):
     p.held[slot] += sign
     if p.count[slot, column] == 0:
         s[:] = 0.0
-    if p.changed.shape[1] and omega > 0:
-        p.changed[slot, column] = True
+    if p.changed.shape[0] and omega > 0:
+        p.changed[column, slot // 64] |= np.uint64(1) << np.uint64(slot % 64)
         p.column_changed[column] = True
 
 
@@ -391,8 +392,12 @@ def _receive(r, p, table, shift, state, v, vid, theta, omega, key, column, recei
 @numba.njit(cache=True)
 def _settle(r: _Rows, p: _Cells, columns, t_ref, half_life_s, trim):
     """The robust sums of every changed (holder, cell) of `columns`, from the rows each
-    holder has there (entries.robust_cell)."""
-    slots = p.changed.shape[0]
+    holder has there (entries.robust_cell). One pass over a cell's rows finds the rows of all
+    its changed holders at once; holders with the same rows there get the same sums (the trim
+    depends only on the set), so each distinct set is fused once and copied to the others."""
+    width = p.changed.shape[1]
+    place = np.empty(width * 64, dtype=np.int64)  # a changed holder's place in the cell's list
+    slot_of = np.empty(width * 64, dtype=np.int64)  # … and back
     for column in columns:
         size, row = 0, p.column_head[column]
         while row >= 0:
@@ -409,27 +414,59 @@ def _settle(r: _Rows, p: _Cells, columns, t_ref, half_life_s, trim):
         w = 2.0 ** ((r.last[rows] - t_ref) / half_life_s)
         a, omega, theta = w * r.a[rows], w * r.omega[rows], r.theta[rows]
         t, u = omega * theta, omega * theta * theta
-        mine = np.empty(size, dtype=np.int64)
+        changed = p.changed[column]
+        k = 0
+        for word in range(width):  # the changed holders
+            bits_left = changed[word]
+            while bits_left != _NOBODY:
+                low = lowest(bits_left)
+                slot_of[k] = word * 64 + position(low)
+                place[slot_of[k]] = k
+                k += 1
+                bits_left ^= low
+        mine = np.empty((k, size), dtype=np.int64)  # per changed holder its rows (by source)
+        count = np.zeros(k, dtype=np.int64)
+        digest = np.zeros(k, dtype=np.uint64)
+        for i in range(size):
+            for word in range(width):
+                bits_left = r.holders[rows[i], word] & changed[word]
+                while bits_left != _NOBODY:
+                    low = lowest(bits_left)
+                    j = place[word * 64 + position(low)]
+                    mine[j, count[j]] = i
+                    count[j] += 1
+                    digest[j] += np.uint64(i + 1) * _FIBONACCI
+                    bits_left ^= low
         held = np.empty((5, size))
         held_source = np.empty(size, dtype=np.int64)
         work = np.empty((size, ROBUST_WORK))
         order = np.empty(size, dtype=np.int64)
-        for slot in range(slots):
-            if not p.changed[slot, column]:
+        fused = np.empty(k, dtype=np.int64)  # the holders whose sets were fused
+        distinct = 0
+        for j in range(k):
+            same = -1
+            for d in range(distinct):
+                other = fused[d]
+                if digest[other] == digest[j] and count[other] == count[j]:
+                    m = 0
+                    while m < count[j] and mine[other, m] == mine[j, m]:
+                        m += 1
+                    if m == count[j]:
+                        same = other
+                        break
+            if same >= 0:
+                for m in range(ROBUST_SUMS):
+                    p.robust[slot_of[j], column, m] = p.robust[slot_of[same], column, m]
                 continue
-            p.changed[slot, column] = False
-            word, bit = slot // 64, np.uint64(1) << np.uint64(slot % 64)
-            count = 0
-            for i in range(size):  # the holder's rows, by source
-                if (r.holders[rows[i], word] & bit) != _NOBODY:
-                    mine[count] = i
-                    count += 1
-            for j in range(count):
-                i = mine[j]
-                held_source[j] = source[i]
-                held[0, j], held[1, j], held[2, j], held[3, j] = a[i], omega[i], t[i], u[i]
-            robust_cell(held_source, held[0], held[1], held[2], held[3], count, trim,
-                        p.robust[slot, column], work, order)  # fmt: skip
+            fused[distinct] = j
+            distinct += 1
+            for m in range(count[j]):
+                i = mine[j, m]
+                held_source[m] = source[i]
+                held[0, m], held[1, m], held[2, m], held[3, m] = a[i], omega[i], t[i], u[i]
+            robust_cell(held_source, held[0], held[1], held[2], held[3], count[j], trim,
+                        p.robust[slot_of[j], column], work, order)  # fmt: skip
+        changed[:] = _NOBODY
         p.column_changed[column] = False
 
 
@@ -682,6 +719,7 @@ class Store:
         for name, values in self._cells.items():
             if name not in _PER_COLUMN:
                 values[slots] = fresh[name]
+        self._cells["changed"] &= ~mask
         self._rows["holders"][touched] &= ~mask
         self._rows["forwarded"][touched] &= ~mask
         dead = ~self._rows["holders"][touched].any(axis=1)
