@@ -112,7 +112,8 @@ class _Cells(NamedTuple):
     #                      first (NOT_SINCE: none)
     claim_source: np.ndarray  # (slots, columns, F + 1) their sources (-1: none)
     since: np.ndarray  # (slots, columns) the (F + 2)-th newest claim [s]
-    robust: np.ndarray  # (slots, columns, ROBUST_SUMS) robust sums (trimming only)
+    robust: np.ndarray  # (columns, slots, ROBUST_SUMS) robust sums (trimming only; by column:
+    #                     _settle writes a cell's holders together)
     changed: np.ndarray  # (columns, width) uint64: per cell the holders (a bitset) whose robust
     #                      sums need computing again
     held: np.ndarray  # (slots,) int64: entries per holder
@@ -139,7 +140,7 @@ def _empty_rows(capacity: int, width: int) -> dict[str, np.ndarray]:
     }
 
 
-_PER_COLUMN = ("column_head", "column_changed", "changed")  # per cell, not per holder
+_PER_COLUMN = ("column_head", "column_changed", "changed", "robust")  # by cell, then holder
 
 
 def _empty_cells(slots: int, columns: int, depth: int) -> dict[str, np.ndarray]:
@@ -152,7 +153,7 @@ def _empty_cells(slots: int, columns: int, depth: int) -> dict[str, np.ndarray]:
         "claim_t": np.full((slots, columns, depth), NOT_SINCE),
         "claim_source": np.full((slots, columns, depth), -1, dtype=np.int64),
         "since": np.full((slots, columns), NOT_SINCE),
-        "robust": np.zeros((slots, robust_columns, ROBUST_SUMS)),
+        "robust": np.zeros((robust_columns, slots, ROBUST_SUMS)),
         "changed": np.zeros((robust_columns, bits.words_for(slots)), dtype=np.uint64),
         "held": np.zeros(slots, dtype=np.int64),
         "column_head": np.full(columns, -1, dtype=np.int64),
@@ -456,7 +457,7 @@ def _settle(r: _Rows, p: _Cells, columns, t_ref, half_life_s, trim):
                         break
             if same >= 0:
                 for m in range(ROBUST_SUMS):
-                    p.robust[slot_of[j], column, m] = p.robust[slot_of[same], column, m]
+                    p.robust[column, slot_of[j], m] = p.robust[column, slot_of[same], m]
                 continue
             fused[distinct] = j
             distinct += 1
@@ -465,7 +466,7 @@ def _settle(r: _Rows, p: _Cells, columns, t_ref, half_life_s, trim):
                 held_source[m] = source[i]
                 held[0, m], held[1, m], held[2, m], held[3, m] = a[i], omega[i], t[i], u[i]
             robust_cell(held_source, held[0], held[1], held[2], held[3], count[j], trim,
-                        p.robust[slot_of[j], column], work, order)  # fmt: skip
+                        p.robust[column, slot_of[j]], work, order)  # fmt: skip
         changed[:] = _NOBODY
         p.column_changed[column] = False
 
@@ -720,6 +721,7 @@ class Store:
             if name not in _PER_COLUMN:
                 values[slots] = fresh[name]
         self._cells["changed"] &= ~mask
+        self._cells["robust"][:, slots] = 0.0
         self._rows["holders"][touched] &= ~mask
         self._rows["forwarded"][touched] &= ~mask
         dead = ~self._rows["holders"][touched].any(axis=1)
@@ -759,7 +761,7 @@ class Store:
         if len(changed):
             r, p = self._arrays()
             _settle(r, p, changed, self.t_ref, self.half_life_s, self.trim)
-        robust = self._cells["robust"]
+        robust = self._cells["robust"].transpose(1, 0, 2)  # (slots, columns, ROBUST_SUMS)
         return robust[..., :STATS], robust[..., STATS]
 
     def cell_sums(self, slots: np.ndarray, columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
