@@ -881,21 +881,30 @@ def _liar_groups(data: pd.DataFrame, column: str) -> pd.DataFrame:
     return data.groupby(keys)[column].apply(summary).unstack().reset_index()
 
 
+LIAR_PANELS = (
+    ("honest_ice_mae", "honest vehicles on ice: mean |μ̂ − μ| [-]"),
+    ("honest_ice_within20", "honest time on ice with μ̂ within 20 % [-]"),
+    ("warned_share", "warned share of low-friction entries [-]"),
+)
+
+
 def fig_liars(data: pd.DataFrame, path: Path) -> str:
-    """Honest vehicles' share of low-friction time with μ̂ within 20 % of the truth, and the
-    warned share, against the share of liars claiming dry, one line per F (map.trim_sources);
-    markers: mean over seeds, bars: 95 % interval."""
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
-    panels = (("honest_ice_within20", "honest time on ice with μ̂ within 20 % [-]"),
-              ("warned_share", "warned share of low-friction entries [-]"))  # fmt: skip
-    for ax, (column, label) in zip(axes, panels, strict=True):
+    """Against the share of liars claiming dry, one line per F (map.trim_sources): the honest
+    vehicles' mean |μ̂ − μ| on low friction, their share of that time with μ̂ within 20 % of
+    the truth, and the warned share (LIAR_PANELS); markers: mean over seeds, bars: 95 %
+    interval. The first two are scaled to their data (their differences are a few per cent)."""
+    fig, axes = plt.subplots(1, len(LIAR_PANELS), figsize=(14, 4.2))
+    for ax, (column, label) in zip(axes, LIAR_PANELS, strict=True):
         groups = _liar_groups(data, column)
         for i, (f, g) in enumerate(groups.groupby("trim_sources")):
             ax.errorbar(100 * g["liar_fraction"], g["mean"], yerr=g["half"], marker="o",
                         capsize=3, color=f"C{i}", label=f"F = {int(f)}")  # fmt: skip
         ax.set_xlabel("connected vehicles lying (claiming dry) [%]")
         ax.set_ylabel(label)
-        ax.set_ylim(0, 1.05)
+        if column == "warned_share":
+            ax.set_ylim(0, 1.05)
+        elif column == "honest_ice_mae":
+            ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle("liars claiming dry on the ice: mean over seeds, 95 % intervals")

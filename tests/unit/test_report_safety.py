@@ -5,7 +5,8 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from coopest.report import fig_safety, mean_interval, safety_rates, safety_table
+from coopest import report
+from coopest.report import fig_liars, fig_safety, mean_interval, safety_rates, safety_table
 
 
 def rows(seed: int = 0) -> pd.DataFrame:
@@ -57,3 +58,47 @@ def test_rates_per_million_vehicle_km_and_one_row_per_grid_point(tmp_path):
     assert row["conflicts_ttc_per_mvkm_low"] < row["conflicts_ttc_per_mvkm"]
     png = fig_safety(table, ["advisory.enabled"], tmp_path / "safety.png")
     assert png == "safety.png" and (tmp_path / png).stat().st_size > 0
+
+
+def liar_rows(seed: int = 0) -> pd.DataFrame:
+    rng = np.random.default_rng(seed)
+    grid = [(f, share) for f in (0, 1, 2) for share in (0.0, 0.1, 0.2)]
+    return pd.DataFrame(
+        [
+            {
+                "trim_sources": float(f),
+                "liar_fraction": share,
+                "honest_ice_within20": rng.uniform(0.95, 1.0),
+                "honest_ice_mae": rng.uniform(0.0, 0.01),
+                "warned_share": rng.uniform(0.8, 1.0),
+            }
+            for f, share in grid
+            for _ in range(4)
+        ]
+    )
+
+
+def test_the_liars_figure_draws_the_mean_and_interval_of_every_grid_point(tmp_path, monkeypatch):
+    """Each panel has one line per F through the per-(F, share) means over the seeds, with
+    error bars of the Student t 95 % half-width (model.md §15)."""
+    drawn = {}
+    monkeypatch.setattr(report, "FIGURE_HOOKS", [lambda fig, path: drawn.update({path.name: fig})])
+    data = liar_rows()
+    assert fig_liars(data, tmp_path / "liars.png") == "liars.png"
+    axes = drawn["liars.png"].axes
+    assert len(axes) == len(report.LIAR_PANELS)
+    for ax, (column, _) in zip(axes, report.LIAR_PANELS, strict=True):
+        lines = [
+            np.asarray(line.get_xydata()) for line in ax.get_lines() if line.get_marker() == "o"
+        ]
+        assert len(lines) == 3  # F = 0, 1, 2
+        for f, xy in zip((0, 1, 2), lines, strict=True):
+            point = data[data["trim_sources"] == f]
+            means = point.groupby("liar_fraction")[column].mean()
+            np.testing.assert_allclose(xy[:, 0], 100 * means.index.to_numpy())
+            np.testing.assert_allclose(xy[:, 1], means.to_numpy())
+            values = point[point["liar_fraction"] == 0.2][column]
+            half = stats.t.ppf(0.975, len(values) - 1) * stats.sem(values)
+            caps = [c for c in ax.collections if len(c.get_segments()) == 3]
+            tops = {round(float(seg[1, 1]), 12) for c in caps for seg in c.get_segments()}
+            assert round(float(means.loc[0.2] + half), 12) in tops
