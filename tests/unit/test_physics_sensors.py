@@ -226,8 +226,25 @@ def test_fused_speed_is_six_times_quieter_than_the_wheel():
     assert np.std(slip) < exp.sensors.speed_sigma / 6
 
 
-def test_integrated_accelerometer_slip_noise_over_a_fix_period():
-    overrides = ["sensors.speed_source=integrated_accel", "wheel.pe_enabled=false"]
+@pytest.mark.parametrize(
+    "noise",
+    [
+        (),  # the defaults: the GNSS noise of the fixes dominates
+        # a loud accelerometer, a precise GNSS, half-gain fixes: what the integrator gathers
+        # between fixes dominates (the (1 − k)²·N·h²·σ_a² term of model.md §11)
+        ("sensors.accel_sigma=1.0", "sensors.gnss_sigma=0.001", "sensors.gnss_gain=0.5"),
+        # … with a fix every other substep (N = 2): the average over the N samples of a
+        # period, V_fix + (N − 1)·h²·σ_a²/2, counts the sample at the fix itself
+        (
+            "sensors.accel_sigma=1.0",
+            "sensors.gnss_sigma=0.001",
+            "sensors.gnss_gain=0.5",
+            "sensors.gnss_rate_hz=500",
+        ),
+    ],
+)
+def test_integrated_accelerometer_slip_noise_over_a_fix_period(noise):
+    overrides = ["sensors.speed_source=integrated_accel", "wheel.pe_enabled=false", *noise]
     exp = experiment(overrides)
     constants = sensors.SensorConstants.of(exp.sensors, 1e-3)
     variance, covariance = sensors.slip_noise(constants, exp.wheel.radius_m, 1e-3)
@@ -245,6 +262,22 @@ def test_integrated_accelerometer_slip_noise_over_a_fix_period():
     # steady state, averaged over the fix period: the samples of one vehicle are correlated
     assert np.mean(errors**2) == pytest.approx(variance, rel=0.1)
     assert covariance == pytest.approx(-1e-3 * exp.sensors.accel_sigma**2 / GRAVITY)
+
+
+def test_noise_free_sources_add_only_the_encoders_noise():
+    """σ_ε² is r²·σ_ω² for the exact speed and for a noise-free wheel and accelerometer fused
+    (K = 1: the wheel is believed), with no covariance."""
+    assert sensors.fused_filter(0.0, 0.0, 1e-3) == (1.0, 0.0)
+    assert sensors.fused_filter(0.05, 0.0, 1e-3) == (1.0, 0.0)
+    noisy_encoder = ["sensors.encoder_sigma=0.01", "sensors.accel_sigma=0.0",
+                     "sensors.speed_sigma=0.0"]  # fmt: skip
+    for source in ("exact", "fused"):
+        exp = experiment(noisy_encoder, source)
+        constants = sensors.SensorConstants.of(exp.sensors, 1e-3)
+        radius = exp.wheel.radius_m
+        assert sensors.slip_noise(constants, radius, 1e-3) == pytest.approx(
+            ((radius * 0.01) ** 2, 0.0), abs=1e-18
+        )
 
 
 def test_unknown_speed_source_is_refused():
