@@ -280,6 +280,28 @@ def test_noise_free_sources_add_only_the_encoders_noise():
         )
 
 
+def test_each_measurement_is_the_truth_plus_its_sigma_times_the_draw():
+    """model.md §4: a_meas = g·μ + σ_a·n, a GNSS fix v̂ + k·(v + σ_gnss·n − v̂), for given
+    draws n (the sign of the noise fixes which draw gives which measurement)."""
+    exp = experiment(["sensors.accel_sigma=0.3", "sensors.gnss_sigma=0.2",
+                      "sensors.gnss_gain=0.25"])  # fmt: skip
+    s = sensors.SensorConstants.of(exp.sensors, 1e-3)
+    noise = np.array([-1.5, 0.0, 2.0])
+    np.testing.assert_allclose(sensors.accelerometer(0.5, noise, s), GRAVITY * 0.5 + 0.3 * noise)
+    np.testing.assert_allclose(
+        sensors.gnss_correction(19.0, 20.0, noise, s), 19.0 + 0.25 * (20.0 + 0.2 * noise - 19.0)
+    )
+
+
+@pytest.mark.parametrize(
+    ("accel_sigma", "speed_sigma", "h"),
+    [(0.05, -0.002, 1e-3), (0.05, 0.002, 0.0), (0.05, 0.002, -1e-3)],
+)
+def test_negative_noise_or_a_step_that_is_not_positive_is_refused(accel_sigma, speed_sigma, h):
+    with pytest.raises(ValueError):
+        sensors.fused_filter(accel_sigma, speed_sigma, h)
+
+
 def test_unknown_speed_source_is_refused():
     exp = config.load(None)
     with pytest.raises(ValueError, match="speed source"):
