@@ -241,6 +241,13 @@ def test_fused_speed_is_six_times_quieter_than_the_wheel():
             "sensors.gnss_gain=0.5",
             "sensors.gnss_rate_hz=500",
         ),
+        # … with fixes faster than the substeps: one fix per substep (N = 1)
+        (
+            "sensors.accel_sigma=1.0",
+            "sensors.gnss_sigma=0.001",
+            "sensors.gnss_gain=0.5",
+            "sensors.gnss_rate_hz=2000",
+        ),
     ],
 )
 def test_integrated_accelerometer_slip_noise_over_a_fix_period(noise):
