@@ -288,13 +288,15 @@ def test_noise_free_sources_add_only_the_encoders_noise():
 
 
 def test_each_measurement_is_the_truth_plus_its_sigma_times_the_draw():
-    """model.md §4: a_meas = g·μ + σ_a·n, a GNSS fix v̂ + k·(v + σ_gnss·n − v̂), for given
-    draws n (the sign of the noise fixes which draw gives which measurement)."""
+    """model.md §4: a_meas = g·μ + σ_a·n, ω_meas = ω + σ_ω·n, a GNSS fix
+    v̂ + k·(v + σ_gnss·n − v̂), for given draws n (the sign of the noise fixes which draw gives
+    which measurement)."""
     exp = experiment(["sensors.accel_sigma=0.3", "sensors.gnss_sigma=0.2",
-                      "sensors.gnss_gain=0.25"])  # fmt: skip
+                      "sensors.encoder_sigma=0.1", "sensors.gnss_gain=0.25"])  # fmt: skip
     s = sensors.SensorConstants.of(exp.sensors, 1e-3)
     noise = np.array([-1.5, 0.0, 2.0])
     np.testing.assert_allclose(sensors.accelerometer(0.5, noise, s), GRAVITY * 0.5 + 0.3 * noise)
+    np.testing.assert_allclose(sensors.encoder(60.0, noise, s), 60.0 + s.encoder_sigma * noise)
     np.testing.assert_allclose(
         sensors.gnss_correction(19.0, 20.0, noise, s), 19.0 + 0.25 * (20.0 + 0.2 * noise - 19.0)
     )
