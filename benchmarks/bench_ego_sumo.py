@@ -22,9 +22,7 @@ import json
 import multiprocessing as mp
 import statistics
 
-from coopest.bench import machine, measure_bare
-
-BLOCKS, WARMUP = 5, 100
+from coopest.bench import BLOCKS, WARMUP, machine, measure_bare
 
 
 def measure(vehicles: int, steps: int, pairs: int, overrides: tuple[str, ...]) -> dict:

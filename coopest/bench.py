@@ -32,6 +32,7 @@ from coopest import config
 from coopest.recording import RunFolder
 
 PARTS = ("sumo", "graph", "physics", "consensus", "map", "mpc", "record")
+BLOCKS, WARMUP = 5, 100  # timed blocks per measurement, untimed steps before them
 RING_M_PER_VEHICLE = 30.0
 RING_LANES = 3
 
@@ -167,8 +168,8 @@ def _measure(
 def run_bench(
     vehicles: list[int],
     steps: int,
-    blocks: int = 5,
-    warmup: int = 100,
+    blocks: int = BLOCKS,
+    warmup: int = WARMUP,
     out: Path | None = None,
     ego: bool = True,
     overrides: tuple[str, ...] = (),

@@ -881,10 +881,10 @@ def _liar_groups(data: pd.DataFrame, column: str) -> pd.DataFrame:
     return data.groupby(keys)[column].apply(summary).unstack().reset_index()
 
 
-LIAR_PANELS = (
-    ("honest_ice_mae", "honest vehicles on ice: mean |μ̂ − μ| [-]"),
-    ("honest_ice_within20", "honest time on ice with μ̂ within 20 % [-]"),
-    ("warned_share", "warned share of low-friction entries [-]"),
+LIAR_PANELS = (  # column, y label, y limits (None: scaled to the data)
+    ("honest_ice_mae", "honest vehicles on ice: mean |μ̂ − μ| [-]", (0, None)),
+    ("honest_ice_within20", "honest time on ice with μ̂ within 20 % [-]", None),
+    ("warned_share", "warned share of low-friction entries [-]", (0, 1.05)),
 )
 
 
@@ -894,17 +894,15 @@ def fig_liars(data: pd.DataFrame, path: Path) -> str:
     the truth, and the warned share (LIAR_PANELS); markers: mean over seeds, bars: 95 %
     interval. The first two are scaled to their data (their differences are a few per cent)."""
     fig, axes = plt.subplots(1, len(LIAR_PANELS), figsize=(14, 4.2))
-    for ax, (column, label) in zip(axes, LIAR_PANELS, strict=True):
+    for ax, (column, label, limits) in zip(axes, LIAR_PANELS, strict=True):
         groups = _liar_groups(data, column)
         for i, (f, g) in enumerate(groups.groupby("trim_sources")):
             ax.errorbar(100 * g["liar_fraction"], g["mean"], yerr=g["half"], marker="o",
                         capsize=3, color=f"C{i}", label=f"F = {int(f)}")  # fmt: skip
         ax.set_xlabel("connected vehicles lying (claiming dry) [%]")
         ax.set_ylabel(label)
-        if column == "warned_share":
-            ax.set_ylim(0, 1.05)
-        elif column == "honest_ice_mae":
-            ax.set_ylim(bottom=0)
+        if limits is not None:
+            ax.set_ylim(*limits)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle("liars claiming dry on the ice: mean over seeds, 95 % intervals")

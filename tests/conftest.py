@@ -59,3 +59,15 @@ def make_city_scenario(scen: Path) -> Path:
 @pytest.fixture
 def cli():
     return run_cli
+
+
+@pytest.fixture
+def drawn(monkeypatch) -> dict:
+    """The report's figures by file name, captured as they are saved."""
+    from coopest import report
+
+    figures = {}
+    monkeypatch.setattr(
+        report, "FIGURE_HOOKS", [lambda fig, path: figures.update({path.name: fig})]
+    )
+    return figures

@@ -183,16 +183,6 @@ def test_sweep_over_mu_sources_gets_the_mu_source_table(tmp_path):
 # ------------------------------------------------------------------ what the figures show
 
 
-@pytest.fixture
-def drawn(monkeypatch) -> dict:
-    """The report's figures by file name, captured as they are saved."""
-    figures = {}
-    monkeypatch.setattr(
-        report, "FIGURE_HOOKS", [lambda fig, path: figures.update({path.name: fig})]
-    )
-    return figures
-
-
 def plotted(ax) -> list[np.ndarray]:
     """The (x, y) data of every line of an axes, as (n, 2) arrays."""
     return [np.asarray(line.get_xydata(), dtype=float) for line in ax.get_lines()]

@@ -226,28 +226,25 @@ def test_fused_speed_is_six_times_quieter_than_the_wheel():
     assert np.std(slip) < exp.sensors.speed_sigma / 6
 
 
+# a loud accelerometer, a precise GNSS, half-gain fixes: what the integrator gathers between
+# fixes dominates (the (1 − k)²·N·h²·σ_a² term of model.md §11)
+LOUD_ACCELEROMETER = (
+    "sensors.accel_sigma=1.0",
+    "sensors.gnss_sigma=0.001",
+    "sensors.gnss_gain=0.5",
+)
+
+
 @pytest.mark.parametrize(
     "noise",
     [
         (),  # the defaults: the GNSS noise of the fixes dominates
-        # a loud accelerometer, a precise GNSS, half-gain fixes: what the integrator gathers
-        # between fixes dominates (the (1 − k)²·N·h²·σ_a² term of model.md §11)
-        ("sensors.accel_sigma=1.0", "sensors.gnss_sigma=0.001", "sensors.gnss_gain=0.5"),
+        LOUD_ACCELEROMETER,  # a fix every 100 substeps (N = 100)
         # … with a fix every other substep (N = 2): the average over the N samples of a
         # period, V_fix + (N − 1)·h²·σ_a²/2, counts the sample at the fix itself
-        (
-            "sensors.accel_sigma=1.0",
-            "sensors.gnss_sigma=0.001",
-            "sensors.gnss_gain=0.5",
-            "sensors.gnss_rate_hz=500",
-        ),
+        (*LOUD_ACCELEROMETER, "sensors.gnss_rate_hz=500"),
         # … with fixes faster than the substeps: one fix per substep (N = 1)
-        (
-            "sensors.accel_sigma=1.0",
-            "sensors.gnss_sigma=0.001",
-            "sensors.gnss_gain=0.5",
-            "sensors.gnss_rate_hz=2000",
-        ),
+        (*LOUD_ACCELEROMETER, "sensors.gnss_rate_hz=2000"),
     ],
 )
 def test_integrated_accelerometer_slip_noise_over_a_fix_period(noise):

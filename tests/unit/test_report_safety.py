@@ -78,16 +78,14 @@ def liar_rows(seed: int = 0) -> pd.DataFrame:
     )
 
 
-def test_the_liars_figure_draws_the_mean_and_interval_of_every_grid_point(tmp_path, monkeypatch):
+def test_the_liars_figure_draws_the_mean_and_interval_of_every_grid_point(tmp_path, drawn):
     """Each panel has one line per F through the per-(F, share) means over the seeds, with
     error bars of the Student t 95 % half-width (model.md §15)."""
-    drawn = {}
-    monkeypatch.setattr(report, "FIGURE_HOOKS", [lambda fig, path: drawn.update({path.name: fig})])
     data = liar_rows()
     assert fig_liars(data, tmp_path / "liars.png") == "liars.png"
     axes = drawn["liars.png"].axes
     assert len(axes) == len(report.LIAR_PANELS)
-    for ax, (column, _) in zip(axes, report.LIAR_PANELS, strict=True):
+    for ax, (column, *_) in zip(axes, report.LIAR_PANELS, strict=True):
         lines = [
             np.asarray(line.get_xydata()) for line in ax.get_lines() if line.get_marker() == "o"
         ]
