@@ -675,7 +675,7 @@ class MapScheme:
             places.route_indptr, places.route_edge, places.route_start, cells,
             k.cell_length_m, k.preview_m, current=False,
         )  # fmt: skip
-        sums = store.fused()[0][rows.slot[vehicle], columns[index]]
+        sums = store.cell_sums(rows.slot[vehicle], columns[index])[0]
         w = sums[:, 1]
         theta = sums[:, 2] / np.where(w > 0, w, 1.0)
         known = (decay * sums[:, 0] > k.min_information) & (w > 0)

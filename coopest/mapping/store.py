@@ -23,9 +23,10 @@ entries it holds there and how many of them weigh: the decay factor of every ent
 w·2^(−(t − t_ref)/half-life), so the sums age without being touched and a cell's fused
 estimate is a lookup. Every holding gained or lost updates them; a (holder, cell) left with no
 entry is reset to exactly zero. With trimming (model.md §15) a holding gained or lost marks its
-(holder, cell) as changed, and before the next read the robust sums of the changed ones are
-computed again from the rows the holder has there (`entries.robust_cell`, the reference's own
-per-cell rule; the trim depends only on the set: every entry of a cell ages by the same factor).
+(holder, cell) as changed, and when a changed pair is read its robust sums are computed again
+from the rows the holder has there (`entries.robust_cell`, the reference's own per-cell rule;
+the trim depends only on the set: every entry of a cell ages by the same factor). A pair
+nobody reads, such as a cell behind every holder, costs nothing until it is.
 
 Cost. The merge runs in one compiled kernel per delivery (numba): each key's rows are a chain
 found through a hash table, each cell's rows a chain too (for forgetting a superseded cell),
@@ -390,85 +391,142 @@ def _receive(r, p, table, shift, state, v, vid, theta, omega, key, column, recei
         _bury(r, state, target)
 
 
+class _Scratch(NamedTuple):
+    """Work space of `_settle_column`, allocated once per settling."""
+
+    rows: np.ndarray  # (rows,) int64: a cell's rows that weigh
+    stats: np.ndarray  # (4, rows): their decay-weighted A, ω, ωθ, ωθ²
+    place: np.ndarray  # (slots,) int64: a wanted holder's place in the cell's list
+    slot_of: np.ndarray  # (slots,) int64: … and back
+    words: np.ndarray  # (width,) int64: the words with wanted holders
+
+
 @numba.njit(cache=True)
-def _settle(r: _Rows, p: _Cells, columns, t_ref, half_life_s, trim):
-    """The robust sums of every changed (holder, cell) of `columns`, from the rows each
-    holder has there (entries.robust_cell). One pass over a cell's rows finds the rows of all
-    its changed holders at once; holders with the same rows there get the same sums (the trim
-    depends only on the set), so each distinct set is fused once and copied to the others."""
-    width = p.changed.shape[1]
-    place = np.empty(width * 64, dtype=np.int64)  # a changed holder's place in the cell's list
-    slot_of = np.empty(width * 64, dtype=np.int64)  # … and back
-    for column in columns:
-        size, row = 0, p.column_head[column]
-        while row >= 0:
+def _scratch(r: _Rows, p: _Cells) -> _Scratch:
+    slots = p.changed.shape[1] * 64
+    return _Scratch(
+        np.empty(len(r.source), dtype=np.int64),
+        np.empty((4, len(r.source))),
+        np.empty(slots, dtype=np.int64),
+        np.empty(slots, dtype=np.int64),
+        np.empty(p.changed.shape[1], dtype=np.int64),
+    )
+
+
+@numba.njit(cache=True)
+def _settle_column(r: _Rows, p: _Cells, column, wanted, t_ref, half_life_s, trim, s: _Scratch):
+    """The robust sums of the holders `wanted` ((width,) bitset, all changed) in one cell,
+    from the rows each has there (entries.robust_cell). One pass over the cell's rows finds
+    the rows of all of them at once; holders with the same rows there get the same sums (the
+    trim depends only on the set), so each distinct set is fused once and copied to the
+    others."""
+    size, row = 0, p.column_head[column]
+    while row >= 0:  # the cell's rows that weigh, by source (insertion: they come nearly so)
+        if r.omega[row] > 0 and not r.dead[row]:
+            i = size
+            while i > 0 and r.source[s.rows[i - 1]] > r.source[row]:
+                s.rows[i] = s.rows[i - 1]
+                i -= 1
+            s.rows[i] = row
             size += 1
-            row = r.column_next[row]
-        rows, size, row = np.empty(size, dtype=np.int64), 0, p.column_head[column]
-        while row >= 0:  # the cell's rows that weigh
-            if r.omega[row] > 0 and not r.dead[row]:
-                rows[size] = row
-                size += 1
-            row = r.column_next[row]
-        rows = rows[:size][np.argsort(r.source[rows[:size]], kind="mergesort")]
-        source = r.source[rows]
-        w = 2.0 ** ((r.last[rows] - t_ref) / half_life_s)
-        a, omega, theta = w * r.a[rows], w * r.omega[rows], r.theta[rows]
-        t, u = omega * theta, omega * theta * theta
-        changed = p.changed[column]
-        k = 0
-        for word in range(width):  # the changed holders
-            bits_left = changed[word]
+        row = r.column_next[row]
+    rows, stats = s.rows[:size], s.stats
+    for i in range(size):
+        row = rows[i]
+        w = 2.0 ** ((r.last[row] - t_ref) / half_life_s)
+        stats[0, i], stats[1, i] = w * r.a[row], w * r.omega[row]
+        stats[2, i] = stats[1, i] * r.theta[row]
+        stats[3, i] = stats[2, i] * r.theta[row]
+    k, words = 0, 0
+    for word in range(len(wanted)):  # the wanted holders
+        bits_left = wanted[word]
+        if bits_left != _NOBODY:
+            s.words[words] = word
+            words += 1
+        while bits_left != _NOBODY:
+            low = lowest(bits_left)
+            s.slot_of[k] = word * 64 + position(low)
+            s.place[s.slot_of[k]] = k
+            k += 1
+            bits_left ^= low
+    mine = np.empty((k, size), dtype=np.int64)  # per wanted holder its rows (by source)
+    count = np.zeros(k, dtype=np.int64)
+    digest = np.zeros(k, dtype=np.uint64)
+    for i in range(size):
+        for q in range(words):
+            word = s.words[q]
+            bits_left = r.holders[rows[i], word] & wanted[word]
             while bits_left != _NOBODY:
                 low = lowest(bits_left)
-                slot_of[k] = word * 64 + position(low)
-                place[slot_of[k]] = k
-                k += 1
+                j = s.place[word * 64 + position(low)]
+                mine[j, count[j]] = i
+                count[j] += 1
+                digest[j] += np.uint64(i + 1) * _FIBONACCI
                 bits_left ^= low
-        mine = np.empty((k, size), dtype=np.int64)  # per changed holder its rows (by source)
-        count = np.zeros(k, dtype=np.int64)
-        digest = np.zeros(k, dtype=np.uint64)
-        for i in range(size):
-            for word in range(width):
-                bits_left = r.holders[rows[i], word] & changed[word]
-                while bits_left != _NOBODY:
-                    low = lowest(bits_left)
-                    j = place[word * 64 + position(low)]
-                    mine[j, count[j]] = i
-                    count[j] += 1
-                    digest[j] += np.uint64(i + 1) * _FIBONACCI
-                    bits_left ^= low
-        held = np.empty((5, size))
-        held_source = np.empty(size, dtype=np.int64)
-        work = np.empty((size, ROBUST_WORK))
-        order = np.empty(size, dtype=np.int64)
-        fused = np.empty(k, dtype=np.int64)  # the holders whose sets were fused
-        distinct = 0
-        for j in range(k):
-            same = -1
-            for d in range(distinct):
-                other = fused[d]
-                if digest[other] == digest[j] and count[other] == count[j]:
-                    m = 0
-                    while m < count[j] and mine[other, m] == mine[j, m]:
-                        m += 1
-                    if m == count[j]:
-                        same = other
-                        break
-            if same >= 0:
-                for m in range(ROBUST_SUMS):
-                    p.robust[column, slot_of[j], m] = p.robust[column, slot_of[same], m]
-                continue
-            fused[distinct] = j
-            distinct += 1
-            for m in range(count[j]):
-                i = mine[j, m]
-                held_source[m] = source[i]
-                held[0, m], held[1, m], held[2, m], held[3, m] = a[i], omega[i], t[i], u[i]
-            robust_cell(held_source, held[0], held[1], held[2], held[3], count[j], trim,
-                        p.robust[column, slot_of[j]], work, order)  # fmt: skip
-        changed[:] = _NOBODY
-        p.column_changed[column] = False
+    held = np.empty((4, size))
+    held_source = np.empty(size, dtype=np.int64)
+    work = np.empty((size, ROBUST_WORK))
+    order = np.empty(size, dtype=np.int64)
+    fused = np.empty(k, dtype=np.int64)  # the holders whose sets were fused
+    distinct = 0
+    for j in range(k):
+        same = -1
+        for d in range(distinct):
+            other = fused[d]
+            if digest[other] == digest[j] and count[other] == count[j]:
+                m = 0
+                while m < count[j] and mine[other, m] == mine[j, m]:
+                    m += 1
+                if m == count[j]:
+                    same = other
+                    break
+        if same >= 0:
+            p.robust[column, s.slot_of[j]] = p.robust[column, s.slot_of[same]]
+            continue
+        fused[distinct] = j
+        distinct += 1
+        for m in range(count[j]):
+            i = mine[j, m]
+            held_source[m] = r.source[rows[i]]
+            held[:, m] = stats[:, i]
+        robust_cell(held_source, held[0], held[1], held[2], held[3], count[j], trim,
+                    p.robust[column, s.slot_of[j]], work, order)  # fmt: skip
+    left = _NOBODY
+    for word in range(len(wanted)):
+        p.changed[column, word] &= ~wanted[word]
+        left |= p.changed[column, word]
+    p.column_changed[column] = left != _NOBODY
+
+
+@numba.njit(cache=True)
+def _settle(r: _Rows, p: _Cells, columns, t_ref, half_life_s, trim):
+    """The robust sums of every changed (holder, cell) of `columns`."""
+    scratch = _scratch(r, p)
+    for column in columns:
+        wanted = p.changed[column].copy()
+        _settle_column(r, p, column, wanted, t_ref, half_life_s, trim, scratch)
+
+
+@numba.njit(cache=True)
+def _settle_pairs(r: _Rows, p: _Cells, slots, columns, t_ref, half_life_s, trim):
+    """The robust sums of the changed ones of the (holder slots[i], cell columns[i]) pairs
+    (columns −1 skipped): the others wait until they are read."""
+    wanted = np.zeros((p.changed.shape[0], p.changed.shape[1]), dtype=np.uint64)
+    touched = np.empty(len(columns), dtype=np.int64)  # the columns with a wanted holder
+    n = 0
+    for i in range(len(columns)):
+        column = columns[i]
+        if column < 0 or not p.column_changed[column]:
+            continue
+        word, bit = slots[i] // 64, np.uint64(1) << np.uint64(slots[i] % 64)
+        if p.changed[column, word] & bit:
+            if not wanted[column].any():
+                touched[n] = column
+                n += 1
+            wanted[column, word] |= bit
+    scratch = _scratch(r, p)
+    for column in touched[:n]:
+        _settle_column(r, p, column, wanted[column], t_ref, half_life_s, trim, scratch)
 
 
 @numba.njit(cache=True)
@@ -766,13 +824,20 @@ class Store:
 
     def cell_sums(self, slots: np.ndarray, columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """((k, STATS) fused sums, (k,) entries that weigh) of holder slots[i] in cell column
-        columns[i] (zeros for -1)."""
+        columns[i] (zeros for -1), as `fused` gives them; with trimming only these pairs'
+        robust sums are computed again (a pair nobody reads waits)."""
+        slots, columns = np.asarray(slots, dtype=np.int64), np.asarray(columns, dtype=np.int64)
         known = columns >= 0
+        at = (slots, np.where(known, columns, 0))
         if not len(self.cells):
             return np.zeros((len(columns), STATS)), np.zeros(len(columns), dtype=np.int64)
-        at = (slots, np.where(known, columns, 0))
-        sums, weighing = self.fused()
-        sums, weighing = sums[at], weighing[at].astype(np.int64)
+        if not self.trim:
+            sums, weighing = self.sums[at], self._cells["weighing"][at].astype(np.int64)
+        else:
+            r, p = self._arrays()
+            _settle_pairs(r, p, slots, columns, self.t_ref, self.half_life_s, self.trim)
+            robust = self._cells["robust"][at[1], at[0]]
+            sums, weighing = robust[:, :STATS], robust[:, STATS].astype(np.int64)
         sums[~known], weighing[~known] = 0.0, 0
         return sums, weighing
 

@@ -51,19 +51,30 @@ def by_key(e: Entries) -> Entries:
 
 
 def check_against(
-    store: Store, reference: dict[int, Entries], t: float, model: FusionModel = MODEL
+    store: Store,
+    reference: dict[int, Entries],
+    t: float,
+    model: FusionModel = MODEL,
+    slots: list[int] | None = None,
+    whole: bool = False,
 ) -> None:
     """Every holder's map equals the current entries of what it was delivered (its reference
-    map), and the store's per-(holder, cell) sums give that map's fusion."""
+    map), and the store's per-(holder, cell) sums give that map's fusion: of the holders
+    `slots` (default all), read pair by pair (`cell_sums`, which computes only the pairs read)
+    or, `whole`, from the whole array (`fused`, which computes every pair left waiting)."""
     decay = store.decay_factor(t)
     empty = np.setdiff1d(np.arange(SLOTS), list(reference))
     assert not store.held[empty].any() and not bits.column(store.holders, empty).any()
-    for slot in reference:
+    for slot in reference if slots is None else slots:
         held = current(reference[slot], model.claims_needed)
         assert_same(by_key(store.held_by(slot)), by_key(held))
         assert store.held[slot] == len(held.cell)
         fused = fuse(held, t, model)
-        sums, weighing = store.cell_sums(np.full(len(fused.cell), slot), store.columns(fused.cell))
+        columns = store.columns(fused.cell)
+        if whole:
+            sums, weighing = (a[slot, columns] for a in store.fused())
+        else:
+            sums, weighing = store.cell_sums(np.full(len(fused.cell), slot), columns)
         np.testing.assert_allclose(decay * sums[:, 0], fused.information, rtol=1e-9)
         theta, sd = pooled(*(decay * sums[:, 1:4].T), weighing)
         np.testing.assert_allclose(theta, fused.theta, rtol=1e-9)
@@ -93,7 +104,11 @@ def deliver_and_check(rounds, model: FusionModel, versions: Entries, vids: np.nd
         for v, slots in zip(index, (s for _, s in delivered), strict=True):
             for slot in set(slots):
                 reference[slot] = merge(reference.get(slot, no_entries()), take(versions, [v]))
-        check_against(store, reference, float(t), model)
+        # half the holders are read each round (the others' pairs wait, changing again), and
+        # every third round the whole array is read
+        read = [slot for slot in reference if (slot + t) % 2 == 0]
+        check_against(store, reference, float(t), model, read, whole=t % 3 == 2)
+    check_against(store, reference, float(len(rounds) - 1), model)
     return store
 
 
