@@ -142,7 +142,9 @@ def test_gnss_fixes_fall_on_the_rate_grid(t0, rate, expected):
     assert list(np.flatnonzero(sensors.gnss_fixes(t0, 100, 1e-3, rate))) == expected
 
 
-@pytest.mark.parametrize("rate", [1.0, 2.5, 7.7, 10.0, 40.0, 1000.0])
+# 999.999996 Hz: ticks 4 ns (in t·rate) short of substep ends, a real gap that the rounding
+# which absorbs the float error of t·rate (≈ 1e-13) must not close
+@pytest.mark.parametrize("rate", [1.0, 2.5, 7.7, 10.0, 40.0, 1000.0, 999.999996])
 @pytest.mark.parametrize("n_sub", [1, 99, 100, 250])
 def test_gnss_fixes_are_the_ticks_crossed_in_exact_arithmetic(rate, n_sub):
     # substep k (ending at t0 + (k+1)·h) carries a fix iff a tick k'/rate lies in (t0 + k·h,
@@ -203,12 +205,20 @@ def speed_errors(source, overrides=(), n=4000, steps=5, v0=20.0):
     return np.concatenate(slip), np.concatenate(friction)
 
 
-@pytest.mark.parametrize("source", ["reference_wheel", "fused"])
-def test_slip_noise_statistics_are_those_the_kernel_produces(source):
-    exp = experiment((), source)
+@pytest.mark.parametrize(
+    ("source", "overrides"),
+    [
+        ("reference_wheel", ()),
+        ("fused", ()),
+        # a loud accelerometer: K ≈ 0.39, so the (1 − K) of the covariance is seen
+        ("fused", ("sensors.accel_sigma=1.0",)),
+    ],
+)
+def test_slip_noise_statistics_are_those_the_kernel_produces(source, overrides):
+    exp = experiment(overrides, source)
     constants = sensors.SensorConstants.of(exp.sensors, 1e-3)
     variance, covariance = sensors.slip_noise(constants, exp.wheel.radius_m, 1e-3)
-    slip, friction = speed_errors(source)
+    slip, friction = speed_errors(source, overrides)
     assert_white(slip, math.sqrt(variance))
     cov = np.mean(slip * friction)
     standard_error = 4 * np.std(slip) * np.std(friction) / np.sqrt(slip.size)
@@ -285,15 +295,17 @@ def test_noise_free_sources_add_only_the_encoders_noise():
 
 
 def test_each_measurement_is_the_truth_plus_its_sigma_times_the_draw():
-    """model.md §4: a_meas = g·μ + σ_a·n, ω_meas = ω + σ_ω·n, a GNSS fix
-    v̂ + k·(v + σ_gnss·n − v̂), for given draws n (the sign of the noise fixes which draw gives
-    which measurement)."""
+    """model.md §4: a_meas = g·μ + σ_a·n, ω_meas = ω + σ_ω·n, the reference wheel v + σ_v·n,
+    a GNSS fix v̂ + k·(v + σ_gnss·n − v̂), for given draws n (the sign of the noise fixes which
+    draw gives which measurement)."""
     exp = experiment(["sensors.accel_sigma=0.3", "sensors.gnss_sigma=0.2",
-                      "sensors.encoder_sigma=0.1", "sensors.gnss_gain=0.25"])  # fmt: skip
+                      "sensors.encoder_sigma=0.1", "sensors.gnss_gain=0.25",
+                      "sensors.speed_sigma=0.05"])  # fmt: skip
     s = sensors.SensorConstants.of(exp.sensors, 1e-3)
     noise = np.array([-1.5, 0.0, 2.0])
     np.testing.assert_allclose(sensors.accelerometer(0.5, noise, s), GRAVITY * 0.5 + 0.3 * noise)
     np.testing.assert_allclose(sensors.encoder(60.0, noise, s), 60.0 + s.encoder_sigma * noise)
+    np.testing.assert_allclose(sensors.reference_wheel_speed(20.0, noise, s), 20.0 + 0.05 * noise)
     np.testing.assert_allclose(
         sensors.gnss_correction(19.0, 20.0, noise, s), 19.0 + 0.25 * (20.0 + 0.2 * noise - 19.0)
     )
