@@ -387,9 +387,17 @@ class RunFolder:
         self._writers.append(writer)
         return writer
 
+    @property
+    def work(self) -> Path:
+        """Where the run keeps its working files (SUMO's inputs and logs): inside the
+        temporary folder, so that they go with it when the run fails or its process is killed
+        (a sweep removes a dead point's temporary folder), and are removed on `publish`."""
+        return self.tmp / ".work"
+
     def publish(self) -> Path:
         for w in self._writers:
             w.close()
+        shutil.rmtree(self.work, ignore_errors=True)
         os.replace(self.tmp, self.path)
         return self.path
 

@@ -10,7 +10,6 @@ import platform
 import shutil
 import socket
 import sys
-import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -83,9 +82,8 @@ def run_experiment(
     except FileExistsError:
         raise BadInput(f"{out}: results folder exists already (choose another --out)") from None
     wall0 = time.perf_counter()
-    work_dir = tempfile.TemporaryDirectory(prefix="coopest-sumo-")
-    with _removed_if_failed(new_parents), folder, work_dir as work:
-        sim = SumoSimulation(exp, Path(work), gui=gui)
+    with _removed_if_failed(new_parents), folder:
+        sim = SumoSimulation(exp, folder.work, gui=gui)
         try:
             cosim = CoSimulation(exp, sim, folder)
             cosim.observers.extend([*observers, interrupts.Watch()])

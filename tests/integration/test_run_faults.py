@@ -132,13 +132,16 @@ def resume_completes(experiment: Path, out: Path, *args: str, kept: dict[str, st
 
 
 @pytest.fixture(params=["retried", "failed"])
-def cluster(request):
-    """Two single-thread Dask worker processes under nannies; with "failed" the scheduler
-    gives a task up when its first worker dies (allowed-failures 0: KilledWorker)."""
+def cluster(request, tmp_path, monkeypatch):
+    """Two single-thread Dask worker processes under nannies, with TMPDIR `tmp_path / "tmp"`
+    (their points' too); with "failed" the scheduler gives a task up when its first worker
+    dies (allowed-failures 0: KilledWorker)."""
     import dask
     from dask.distributed import LocalCluster
 
     failures = {"retried": 3, "failed": 0}[request.param]
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setenv("TMPDIR", str(tmp_path / "tmp"))
     with (
         dask.config.set({"distributed.scheduler.allowed-failures": failures}),
         LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as c,
@@ -162,6 +165,8 @@ def test_a_dask_worker_killed_mid_sweep(experiment, tmp_path, cluster):
     table = table_of(out).set_index("run")
     assert table.loc[SHORT, "status"] == "ok"  # the other point finished
     assert_nothing_half_written(out)
+    # the killed point's SUMO files were in its run's temporary folder, removed with it
+    assert not [p.name for p in (tmp_path / "tmp").rglob("*") if p.suffix in (".xml", ".log")]
     if mode == "retried":  # Dask reran the point on a live worker
         assert rc == 0, err
         assert table.loc[LONG, "status"] == "ok" and run_folders(out) == [SHORT, LONG]
