@@ -421,16 +421,13 @@ def _settle_column(r: _Rows, p: _Cells, column, wanted, t_ref, half_life_s, trim
     trim depends only on the set), so each distinct set is fused once and copied to the
     others."""
     size, row = 0, p.column_head[column]
-    while row >= 0:  # the cell's rows that weigh, by source (insertion: they come nearly so)
+    while row >= 0:  # the cell's rows that weigh
         if r.omega[row] > 0 and not r.dead[row]:
-            i = size
-            while i > 0 and r.source[s.rows[i - 1]] > r.source[row]:
-                s.rows[i] = s.rows[i - 1]
-                i -= 1
-            s.rows[i] = row
+            s.rows[size] = row
             size += 1
         row = r.column_next[row]
     rows, stats = s.rows[:size], s.stats
+    rows = rows[np.argsort(r.source[rows], kind="mergesort")]  # by source, stable
     for i in range(size):
         row = rows[i]
         w = 2.0 ** ((r.last[row] - t_ref) / half_life_s)
