@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
@@ -202,6 +201,8 @@ def _fdla_weights(a: sp.csr_matrix, rows: np.ndarray, cols: np.ndarray) -> np.nd
 def _solve_fdla(incidence: np.ndarray) -> np.ndarray:
     """min s subject to −sI ⪯ I − B·diag(w)·Bᵀ − 11ᵀ/n ⪯ sI (two n×n PSD cones: an order of
     magnitude faster than the 2n×2n cone of sigma_max; ≈ 0.2 s at n = 30, 4 s at n = 60)."""
+    import cvxpy as cp  # here, not at the top: a second of every run's start, for fdla only
+
     n, m = incidence.shape
     w, s = cp.Variable(m), cp.Variable()
     gap = np.eye(n) - incidence @ cp.diag(w) @ incidence.T - np.full((n, n), 1.0 / n)
