@@ -30,8 +30,9 @@ visit goes on, so gossip over any graph, with repeats, delays and store-carry-fo
 every sample once.
 
 **Changes.** A cell's *since* is the second newest among its sources' newest claim times (the
-visit start of a claiming entry): once two vehicles have claimed a change, the entries that
-ended before the older of the two claims are superseded. It is a function of the set, so it
+visit start of a claiming entry): once two vehicles have claimed a change, the entries of
+visits that began before the older of the two claims are superseded (a visit under way when
+the road changed holds data of both surfaces). It is a function of the set, so it
 does not depend on the order of arrival either.
 
 **Fusion.** At time t the entries k of a cell that are neither superseded nor implausible
@@ -209,7 +210,7 @@ def current(e: Entries, needed: int = 2) -> Entries:
     at = np.minimum(np.searchsorted(cells, e.cell), max(len(cells) - 1, 0))
     claimed = (cells[at] == e.cell) if len(cells) else np.zeros(len(e.cell), dtype=bool)
     limit = np.where(claimed, since[at] if len(cells) else NOT_SINCE, NOT_SINCE)
-    return take(e, e.last >= limit)
+    return take(e, e.start >= limit)
 
 
 class Fused(NamedTuple):

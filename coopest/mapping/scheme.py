@@ -619,6 +619,10 @@ class MapScheme:
         decay = store.decay_factor(self._t)
         sums, weighing = store.cell_sums(rows.slot, store.columns(self._cell))
         theta_map, sd_map = pooled(*(decay * sums[:, 1:4].T), weighing)
+        with np.errstate(divide="ignore"):
+            # the change test asks whether the map's entries and the visit are of one road: the
+            # entries' own variances 1/W, without the dispersion φ, which a change inflates
+            var_map_entries = 1.0 / (decay * sums[:, 1])
         theta_own, omega_own = entry_weights(rows.a, rows.b, rows.kappa, rows.n, k.model)
         visiting = (rows.n > 0) & (omega_own > 0)
         w = np.where(visiting, store.weight(np.where(visiting, rows.last, self._t)), 0.0)
@@ -628,7 +632,7 @@ class MapScheme:
         known = (decay * sums[:, 0] > k.min_information) & np.isfinite(theta)
         with np.errstate(divide="ignore"):
             var_own = 1.0 / omega_own
-        disagrees = visiting & self._apart(theta_own, var_own, theta_map, sd_map**2)
+        disagrees = visiting & self._apart(theta_own, var_own, theta_map, var_map_entries)
         return theta_map, sd_map, theta, sd, known, disagrees
 
     def _apart(self, x: np.ndarray, var_x: np.ndarray, y: np.ndarray, var_y: np.ndarray):

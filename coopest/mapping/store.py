@@ -9,11 +9,11 @@ their key is (source, visit start), a visit lying in one cell.
 Delivering versions to holders (`receive`) is the CRDT merge done for all holders at once:
 per key, each holder ends with the newest version among the one it had and the ones delivered
 to it (versions ordered as in `entries.merge`, then by vid for equal statistics), except a
-version that ended before its cell's *since* for that holder: per (holder, cell) the store
-keeps the holder's two newest claims of a change from distinct sources, and when the second
-newest moves on, the holder forgets the entries of the cell that ended before it
-(`entries.current`; with trimming, F > 0, it keeps F + 1 claims and the (F + 2)-th newest is
-the since). Per row the store also keeps which holders have forwarded it
+version of a visit that began before its cell's *since* for that holder: per (holder, cell)
+the store keeps the holder's two newest claims of a change from distinct sources, and when
+the second newest moves on, the holder forgets the entries of the cell whose visits began
+before it (`entries.current`; with trimming, F > 0, it keeps F + 1 claims and the (F + 2)-th
+newest is the since). Per row the store also keeps which holders have forwarded it
 (`forwarded`), and whether someone gained it recently and may forward it (`waiting`, with the
 time `gained_at`).
 
@@ -283,8 +283,8 @@ def _release(r: _Rows, p: _Cells, state, row, word, mask, t_ref, half_life_s):
 def _claim(r: _Rows, p: _Cells, state, slot, column, start, source, t_ref, half_life_s):
     """Holder `slot` learns a claim of a change of cell `column` by `source` at `start`; it
     keeps the newest claims of F + 1 distinct sources, and if the newest claim beyond them
-    (the (F + 2)-th newest source's) moves on, it forgets the cell's entries that ended before
-    it."""
+    (the (F + 2)-th newest source's) moves on, it forgets the cell's entries whose visits began
+    before it."""
     times, sources = p.claim_t[slot, column], p.claim_source[slot, column]
     depth = len(times)
     at = depth  # where the claim goes in the newest-first list (depth: beyond it)
@@ -313,7 +313,7 @@ def _claim(r: _Rows, p: _Cells, state, slot, column, start, source, t_ref, half_
     word, mask = slot // 64, np.uint64(1) << np.uint64(slot % 64)
     row = p.column_head[column]
     while row >= 0:
-        if r.last[row] < second:
+        if r.start[row] < second:
             _release(r, p, state, row, word, mask, t_ref, half_life_s)
         row = r.column_next[row]
 
@@ -367,7 +367,7 @@ def _receive(r, p, table, shift, state, v, vid, theta, omega, key, column, recei
             word = gain[w]
             while word != _NOBODY:
                 low = lowest(word)
-                if p.since[w * 64 + position(low), column[i]] > r.last[target]:
+                if p.since[w * 64 + position(low), column[i]] > r.start[target]:
                     gain[w] &= ~low
                 word ^= low
             gained |= gain[w] != _NOBODY

@@ -1,8 +1,9 @@
 """Liars claiming dry on the ice against the friction map (model.md §15), on a scripted
 platoon over three seeds: with F = map.trim_sources = 2 and two liars the honest vehicles' μ̂
 on the ice stays within 20 % of the truth for ≥ 95 % of their time there and the warned share
-stays within 0.1 of the liar-free run with the same F; without trimming the same liars push
-the honest μ̂ measurably off."""
+stays within 0.1 of the liar-free run with the same F; without trimming the same liars paint
+the map's icy cells dry, while the honest vehicles, trusting their own data where they
+disagree with the map (model.md §12), are pushed off less often than without trimming."""
 
 import numpy as np
 import pandas as pd
@@ -31,9 +32,10 @@ def platoon(seed: int) -> ScriptedTraffic:
     )
 
 
-def honest_on_ice(tmp_path, seed: int, trim: int, liars: tuple[str, ...]) -> tuple[float, float]:
+def honest_on_ice(tmp_path, seed: int, trim: int, liars: tuple[str, ...]) -> tuple[float, ...]:
     """(share of the honest vehicles' time on the ice with |mu_coop − μ| ≤ 0.2·μ, warned
-    share) of one run (complete graph, ideal radio, lanes merged in the map's cells)."""
+    share, share of the map's rows of icy cells whose union μ̂ > 1.1·μ) of one run (complete
+    graph, ideal radio, lanes merged in the map's cells)."""
     names = ", ".join(f'"{v}"' for v in liars)
     exp = experiment(
         seed, 45.0, N, "network.topology=complete", "network.radio=ideal", "map.by_lane=false",
@@ -48,17 +50,21 @@ def honest_on_ice(tmp_path, seed: int, trim: int, liars: tuple[str, ...]) -> tup
     ice = vehicles[vehicles["fault"].isna() & (vehicles["mu_true"] <= 0.3)]
     assert len(ice) > 1000 and ice["mu_coop"].notna().all()
     within = (ice["mu_coop"] - ice["mu_true"]).abs() <= 0.2 * ice["mu_true"]
-    return float(within.mean()), float(summary["warned_share"])
+    cells = pd.read_parquet(out / "map.parquet")
+    icy = cells[cells["mu_true"] <= 0.3]
+    painted = (icy["mu_union"] > 1.1 * icy["mu_true"]).mean()
+    return float(within.mean()), float(summary["warned_share"]), float(painted)
 
 
 def test_two_liars_claiming_dry_on_the_ice(tmp_path):
     runs = []
     for seed in SEEDS:
-        trimmed, warned = honest_on_ice(tmp_path, seed, 2, LIARS)
-        plain, _ = honest_on_ice(tmp_path, seed, 0, LIARS)
-        _, warned_clean = honest_on_ice(tmp_path, seed, 2, ())
-        runs.append((trimmed, warned, plain, warned_clean))
-    trimmed, warned, plain, warned_clean = np.array(runs).T
+        trimmed, warned, painted_trimmed = honest_on_ice(tmp_path, seed, 2, LIARS)
+        plain, _, painted_plain = honest_on_ice(tmp_path, seed, 0, LIARS)
+        _, warned_clean, _ = honest_on_ice(tmp_path, seed, 2, ())
+        runs.append((trimmed, warned, plain, warned_clean, painted_trimmed, painted_plain))
+    trimmed, warned, plain, warned_clean, painted_trimmed, painted_plain = np.array(runs).T
     assert (trimmed >= 0.95).all()
-    assert (plain < trimmed).all() and plain.mean() < trimmed.mean() - 0.03
+    assert (plain < trimmed).all()
+    assert (painted_plain > 0.2).all() and (painted_trimmed < painted_plain / 2).all()
     assert abs(warned.mean() - warned_clean.mean()) <= 0.1

@@ -32,7 +32,12 @@ class Ring:
     speeds; `informative` is the share of steps in which a vehicle's samples are informative
     (20 samples φ ~ U(0.02, 0.3), f = θ(x)·φ + N(0, 0.02))."""
 
-    def __init__(self, n: int, seed: int, edges: int = 8, lanes: int = 2, informative=0.5):
+    def __init__(
+        self, n: int, seed: int, edges: int = 8, lanes: int = 2, informative=0.5,
+        event: tuple[float, float] = (math.inf, 1.0), noise_sd: float = 0.02,
+    ):  # fmt: skip
+        self.event = event  # (t [s], θ): from t on, θ everywhere (a friction event)
+        self.noise_sd = noise_sd
         self.rng = np.random.default_rng(seed)
         self.edges, self.lanes = edges, lanes
         self.length = edges * EDGE_M
@@ -68,7 +73,8 @@ class Ring:
     def own(self, active: np.ndarray | None = None) -> OwnData:
         n = len(self.x)
         phi = self.rng.uniform(0.02, 0.3, (n, 20))
-        f = theta_at(self.x)[:, None] * phi + self.rng.normal(0.0, 0.02, (n, 20))
+        theta = theta_at(self.x) if self.t < self.event[0] else np.full(n, self.event[1])
+        f = theta[:, None] * phi + self.rng.normal(0.0, self.noise_sd, (n, 20))
         on = self.rng.random(n) < self.informative
         if active is not None:
             on &= active
@@ -76,7 +82,8 @@ class Ring:
         count = np.where(on, 20, 0)
         sums = [np.where(on, np.sum(v / m2, axis=1), 0.0) for v in (phi**2, phi * f)]
         # the sums are not normalised by the noise: κ is its variance
-        return OwnData(*sums, count, np.full(n, 1.0), np.full(n, np.nan), np.full(n, KAPPA))
+        kappa = np.full(n, self.noise_sd**2)
+        return OwnData(*sums, count, np.full(n, 1.0), np.full(n, np.nan), kappa)
 
     def positions(self) -> np.ndarray:
         angle = 2 * math.pi * self.x / self.length
@@ -405,3 +412,62 @@ def test_fused_cells_cover_the_truth_with_their_95_percent_intervals():
     assert total > 500
     band = 3.3 * math.sqrt(0.95 * 0.05 / total)
     assert abs(inside / total - 0.95) <= band
+
+
+def late_cells(after: float, changed: str, seed: int) -> tuple[int, list]:
+    """At T the whole ring freezes (θ = `after` = 9) or thaws (1): (the `changed` cells, dry
+    or icy before T, that two vehicles entered and left after T; those of them the union map
+    shows changed later than the bound of the test below)."""
+    event_s, k = 15.0, constants()
+    road = Ring(n=16, seed=seed, edges=4, lanes=1, informative=0.6, event=(event_s, after),
+                noise_sd=1.0)  # fmt: skip
+    run = Run(MapScheme(k), road, radio())
+    middle = np.arange(0.0, road.length, CELL_M) + CELL_M / 2  # of every cell of the ring
+    icy = (middle >= ICE[0]) & (middle < ICE[1])
+    edge = (middle // EDGE_M).astype(np.int64)
+    cells = pack(edge, (middle - edge * EDGE_M) // CELL_M, np.zeros_like(edge))
+    cells = cells[icy if changed == "icy" else ~icy]
+    shows = (lambda theta: theta >= MU_S / (0.3 * 1.3)) if changed == "dry" else (
+        lambda theta: theta <= MU_S / 0.5)  # fmt: skip
+    entered, exits, learned = {}, {c: [] for c in cells}, {}
+    before = road.cells()
+    while road.t < event_s + 40.0:
+        run.step()
+        now, t = road.cells(), road.t
+        for i in np.flatnonzero(now != before):
+            if before[i] in exits and entered.get(i, -1.0) >= event_s:
+                exits[before[i]].append(t)  # left a cell it had entered after T
+            entered[i] = t
+        before = now
+        if t > event_s:
+            union, _ = run.scheme.store.union()
+            fused = fuse(union, t, k.model)
+            known = (fused.information > k.min_information) & shows(fused.theta)
+            for cell in np.intersect1d(fused.cell[known], cells):
+                learned.setdefault(cell, t)
+    crossed = [c for c in cells if len(exits[c]) >= 2]
+    assert len(crossed) >= 0.9 * len(cells)
+    bound = {c: exits[c][1] + k.carry_period_s + DT for c in crossed}
+    return len(crossed), [(c, learned.get(c), bound[c]) for c in crossed
+                          if learned.get(c, math.inf) > bound[c]]  # fmt: skip
+
+
+@pytest.mark.parametrize(("after", "changed"), [(9.0, "dry"), (1.0, "icy")], ids=["freeze", "thaw"])
+def test_a_changed_cell_is_learned_once_two_vehicles_have_crossed_it_since(after, changed):
+    """model.md §12, changes of the road, over six seeds: at T the whole ring freezes or thaws.
+    Every vehicle hears every other (ideal radio) and has driven the ring before T, so a
+    crossing after T claims the change and the second claim supersedes the cell's older
+    entries: the map shows the change (frozen: μ̂ ≤ 0.39, what warns; thawed: μ̂ ≥ 0.5) once
+    the second vehicle that entered the cell after T has left it, plus the carry period in which
+    its claim travels — for at least 19 of 20 cells (a vehicle whose visit straddles T claims
+    too, and its mixed entry stays until a later claim). The data are noisy (σ = 1), so an entry
+    of either surface weighs about as much as one of the other: the map's mixture of old and new
+    entries inflates its fused sd, which hid the second claim in 26 of 90 thawed cells when the
+    claim test used that sd (model.md §12)."""
+    crossed, late = 0, []
+    for seed in range(1, 7):
+        count, late_here = late_cells(after, changed, seed)
+        crossed += count
+        late += late_here
+    assert crossed >= 50
+    assert len(late) <= crossed / 20, late
