@@ -123,9 +123,10 @@ def test_no_cell_shows_a_change_before_a_vehicle_has_driven_it_since(runs, edge)
             reason="measured (seeds 1–4, 25 s after the event): the frozen kilometre's median "
             "learn time is 5–9.5 s against a median bound of 8–9 s, over the bound on seed 2 "
             "(margin −1 s), 65 % of its cells within the bound and 8–20 % not learned at all: "
-            "vehicles cross cells their own maps do not know (dry entries are not carried), "
-            "whose crossings claim nothing, and vehicles whose estimator finds the ice's data "
-            "uninformative add no samples (docs/model.md §12, friction events)",
+            "vehicles that entered the road (at e1) after the dry entries were forwarded have "
+            "no map of those cells, so their crossings claim nothing (dry entries are not "
+            "carried), and some crossings carry too little information to claim "
+            "(docs/model.md §12, friction events)",
         )),
         "e3",
     ],
