@@ -58,23 +58,25 @@ def test_theta_free_filter_recovers_the_bristle_state_of_a_braking_wheel():
     assert np.median(ratios) == pytest.approx(theta, rel=0.01)
 
 
-def test_zfilter_is_the_exact_discretisation_of_its_ode():
+@pytest.mark.parametrize("vr", [0.0, -2.0])
+def test_zfilter_is_the_exact_discretisation_of_its_ode(vr):
     # constant input u = μ − σ2·vr: ẑ(t) = u/σ0·(1 − exp(−σ0·t/σ1))
     _, p, k = constants()
     zhat, mu = 0.0, 0.3
     for _ in range(50):
-        zhat = lspi.zfilter_step(zhat, mu, 0.0, p, k)
+        zhat = lspi.zfilter_step(zhat, mu, vr, p, k)
+    u = mu - p.sigma2 * vr
     assert zhat == pytest.approx(
-        mu / p.sigma0 * -math.expm1(-p.sigma0 * 50 * H / p.sigma1), rel=1e-12
+        u / p.sigma0 * -math.expm1(-p.sigma0 * 50 * H / p.sigma1), rel=1e-12
     )
 
 
-def test_lowpass_filter_is_exact_and_off_at_lambda_zero():
-    _, _, paper = constants(["estimator.preset=paper"])
-    lam = 5.0
+@pytest.mark.parametrize("lam", [0.5, 5.0])
+def test_lowpass_filter_is_exact_and_off_at_lambda_zero(lam):
+    _, _, k = constants([f"estimator.filter_lambda={lam}"])
     y = 0.0
     for _ in range(300):
-        y = lspi.lowpass(y, 1.0, paper)
+        y = lspi.lowpass(y, 1.0, k)
     assert y == pytest.approx(-math.expm1(-lam * 300 * H) / lam, rel=1e-12)
     _, _, off = constants()
     assert lspi.lowpass(123.0, 0.25, off) == 0.25
