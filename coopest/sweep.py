@@ -12,13 +12,17 @@ index and r the replicate seed, is the run `p<g>-seed<r>`; its `scenario.seed` i
 ``SeedSequence(r)`` for every g (common random numbers). A point's seed depends only on (r, g),
 so the results cannot depend on the number or kind of workers, nor on the order runs finish.
 
-Execution. Every point is a fresh Python process (``python -m coopest.sweep FOLDER``, the point's
-resolved experiment on stdin) that runs SUMO in-process and publishes its run folder atomically
-(`coopest.recording.RunFolder`). A point that raises, exceeds `sweep.timeout_s` or whose
-process dies is recorded as failed with its error; the partial folder is removed and the other
-points go on. Locally at most `workers` such processes run at once (threads only wait on them);
-with a Dask scheduler each point is one Dask task that runs the same process on a worker, so
-Dask schedules, and a Dask worker never holds SUMO itself.
+Execution. Every point is a fresh process that runs SUMO in-process (one libsumo per process)
+and publishes its run folder atomically (`coopest.recording.RunFolder`). A point that raises,
+exceeds `sweep.timeout_s` or whose process dies is recorded as failed with its error; the
+partial folder is removed and the other points go on. Locally at most `workers` such processes
+run at once (threads only wait on them), each forked from the sweep's forkserver
+(multiprocessing), a process that has imported coopest, numpy, scipy, pandas and numba's
+kernels' modules (`FORKSERVER_PRELOAD`) but never libsumo, so that a point does not pay ≈ 1.5 s
+of imports; it gets the sweep's environment and working directory at its start. With a Dask
+scheduler each point is one Dask task that starts ``python -m coopest.sweep FOLDER`` (the point's
+resolved experiment on stdin) on a worker, so Dask schedules, and a Dask worker never holds
+SUMO itself (its processes are daemonic: multiprocessing forks none from them).
 
 Faults. On Linux a point process dies with the process that started it (a killed sweep or Dask
 worker), so a point Dask reruns elsewhere never meets a stale one still writing. An interrupted
@@ -41,11 +45,14 @@ import dataclasses
 import itertools
 import json
 import math
+import multiprocessing
+import multiprocessing.context
 import os
 import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 import tomllib
@@ -74,6 +81,11 @@ POLL_S = 0.5  # how often a waiting point checks whether it has to stop
 STOP_GRACE_S = 10.0  # a point process asked to stop (SIGINT) is killed after this long
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 INTERRUPTED = "interrupted"  # the error of a point stopped by an interrupted sweep
+# imported by the forkserver of a local sweep before it forks the points (not coopest.sim.sumo,
+# whose libsumo each point imports for itself: one libsumo per process); "__main__", the
+# program that runs the sweep, imported once there rather than again by every point
+# (multiprocessing's rule: a script that sweeps guards its work with `if __name__ == "__main__"`)
+FORKSERVER_PRELOAD = ("__main__", "coopest.sweep", "coopest.runner", "coopest.loop")
 
 
 @dataclass(frozen=True)
@@ -147,12 +159,18 @@ def _never() -> bool:
     return False
 
 
-def run_point(task: dict[str, Any], stop: Callable[[], bool] = _never) -> dict[str, Any]:
+def run_point(
+    task: dict[str, Any],
+    stop: Callable[[], bool] = _never,
+    forkserver: multiprocessing.context.BaseContext | None = None,
+) -> dict[str, Any]:
     """Run one point in a fresh process and wait for it (a local thread or a Dask task).
 
     `task` holds `run_id`, `runs_dir` (absolute), `toml` (the point's experiment),
     `timeout_s` (0 = none) and `argv` (recorded in meta.json); the point is stopped (module
-    doc) once `stop()` is true. Returns `status` (ok or failed), `error` (one line, empty when
+    doc) once `stop()` is true. The process is forked from `forkserver` (a multiprocessing
+    forkserver context whose server has imported coopest) or, without one, started as
+    ``python -m coopest.sweep``. Returns `status` (ok or failed), `error` (one line, empty when
     ok) and `summary` (summary.json, empty when failed).
     """
     runs = Path(task["runs_dir"])
@@ -162,12 +180,18 @@ def run_point(task: dict[str, Any], stop: Callable[[], bool] = _never) -> dict[s
     remove_partial(runs, task["run_id"])  # of an earlier attempt killed with its Dask worker
     if stop():
         return _failed(INTERRUPTED)
-    stdin = json.dumps({"toml": task["toml"], "argv": task["argv"], "parent": os.getpid()})
-    cmd = [sys.executable, "-m", "coopest.sweep", str(folder)]
-    pipes = {"stdin": subprocess.PIPE, "stdout": subprocess.PIPE, "stderr": subprocess.PIPE}
-    with subprocess.Popen(cmd, **pipes, text=True, env=_point_environment()) as proc:
+    child_task = {"toml": task["toml"], "argv": task["argv"]}
+    if forkserver is None:
+        payload = json.dumps({**child_task, "parent": os.getpid()})
+        cmd = [sys.executable, "-m", "coopest.sweep", str(folder)]
+        pipes = {"stdin": subprocess.PIPE, "stdout": subprocess.PIPE, "stderr": subprocess.PIPE}
+        proc = subprocess.Popen(cmd, **pipes, text=True, env=_point_environment())
+    else:  # its parent is the forkserver, whose pid it asks for itself
+        payload = json.dumps(child_task)
+        proc = _ForkedPoint(forkserver, folder, payload)
+    with proc:
         try:
-            stderr, why = _wait(proc, stdin, task["timeout_s"], stop)
+            stderr, why = _wait(proc, payload, task["timeout_s"], stop)
         finally:
             if proc.poll() is None:  # this thread failed (e.g. stop() raised)
                 proc.kill()
@@ -178,6 +202,57 @@ def run_point(task: dict[str, Any], stop: Callable[[], bool] = _never) -> dict[s
     if timed_out:  # it may have finished all the same (a signal lost at its start)
         shutil.rmtree(folder, ignore_errors=True)
     return _failed(why or _process_error(proc.returncode, stderr))
+
+
+class _ForkedPoint:
+    """A point process forked from a forkserver: the part of subprocess.Popen's interface that
+    run_point uses. Its task goes in as an argument, its stdout to /dev/null and its stderr to
+    a file beside the run folder (`.RUN_ID.stderr`, removed with the partial folders), read
+    once it has ended."""
+
+    def __init__(self, forkserver, folder: Path, payload: str):
+        self.stderr_path = folder.with_name(f".{folder.name}.stderr")
+        self._process = forkserver.Process(
+            target=_forked_main,
+            args=(str(folder), payload, str(self.stderr_path), os.getcwd(), dict(os.environ)),
+            name=f"coopest point {folder.name}",
+        )
+        self._exitcode: int | None = None  # kept once the process object is closed
+        self._process.start()
+
+    @property
+    def returncode(self) -> int | None:
+        return self._exitcode if self._exitcode is not None else self._process.exitcode
+
+    def poll(self) -> int | None:
+        return self.returncode
+
+    def communicate(self, _input: str | None = None, timeout: float | None = None):
+        """(None, its stderr) once it has ended; TimeoutExpired if it is still running."""
+        self._process.join(timeout)
+        if self._process.exitcode is None:
+            raise subprocess.TimeoutExpired(self._process.name, timeout)
+        try:
+            return None, self.stderr_path.read_text(encoding="utf-8", errors="replace")
+        except FileNotFoundError:  # killed before it opened the file
+            return None, ""
+
+    def send_signal(self, sig: int) -> None:
+        if self._process.exitcode is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self._process.pid, sig)
+
+    def kill(self) -> None:
+        self._process.kill()
+
+    def __enter__(self) -> _ForkedPoint:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._process.join()
+        self._exitcode = self._process.exitcode
+        self._process.close()
+        self.stderr_path.unlink(missing_ok=True)
 
 
 def _wait(
@@ -254,20 +329,44 @@ def _process_error(returncode: int, stderr: str) -> str:
 
 
 def remove_partial(runs: Path, run_id: str | None = None) -> None:
-    """Remove the temporary folders of unfinished runs (of `run_id`, or of every run)."""
+    """Remove the temporary folders (and files) of unfinished runs (of `run_id`, or of every
+    run)."""
     pattern = f".{run_id}.*" if run_id else ".*"
     for tmp in runs.glob(pattern):
         if tmp.is_dir():
             shutil.rmtree(tmp, ignore_errors=True)
+        else:  # a forked point's stderr file
+            tmp.unlink(missing_ok=True)
 
 
 def _child_main(argv: list[str]) -> int:
-    """Entry of a point's process: the experiment (JSON {toml, argv}) on stdin → run folder."""
+    """Entry of a point's process started as ``python -m coopest.sweep FOLDER``: the
+    experiment (JSON {toml, argv}) on stdin → run folder."""
+    return _point_main(Path(argv[0]), json.loads(sys.stdin.read()))
+
+
+def _forked_main(folder: str, payload: str, stderr_path: str, cwd: str, env: dict) -> None:
+    """Entry of a point's process forked from the sweep's forkserver: the environment and
+    working directory of the sweep at the point's start (as a started process would have
+    them), stdout to /dev/null, stderr into `stderr_path`."""
+    os.chdir(cwd)
+    os.environ.clear()
+    os.environ.update(env)
+    tempfile.tempdir = None  # found again from this TMPDIR, not the forkserver's
+    with open(os.devnull, "wb") as null:
+        os.dup2(null.fileno(), 1)
+    error = os.open(stderr_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    os.dup2(error, 2)
+    os.close(error)
+    sys.exit(_point_main(Path(folder), json.loads(payload)))
+
+
+def _point_main(folder: Path, task: dict[str, Any]) -> int:
+    """Run the point's experiment into `folder` (exit status 0, or 1 with the error's line
+    last on stderr)."""
     from coopest.runner import run_experiment
 
-    folder = Path(argv[0])
-    task = json.loads(sys.stdin.read())
-    _die_with_parent(task["parent"])
+    _die_with_parent(task.get("parent"))
     try:
         exp = config.from_dict(tomllib.loads(task["toml"]))
         faults = _test_faults(folder)
@@ -278,14 +377,18 @@ def _child_main(argv: list[str]) -> int:
         message = " ".join(str(exc).split())  # one line
         print(f"{type(exc).__name__}: {message}", file=sys.stderr)
         return 1
+    finally:
+        sys.stderr.flush()
     return 0
 
 
-def _die_with_parent(parent: int) -> None:
-    """Linux: SIGKILL this process when the thread that started it ends, i.e. when its sweep or
-    Dask worker process dies (the thread waits on this process until then); elsewhere nothing."""
+def _die_with_parent(parent: int | None) -> None:
+    """Linux: SIGKILL this process when the thread that started it ends, i.e. when its sweep,
+    Dask worker or forkserver process dies (the sweep's forkserver ends with the sweep), and
+    at once if `parent` (default: its parent now) is gone already; elsewhere nothing."""
     if not sys.platform.startswith("linux"):
         return
+    parent = os.getppid() if parent is None else parent
     ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
     if os.getppid() != parent:  # it died before prctl
         os._exit(1)
@@ -419,8 +522,12 @@ def _local_runner(workers: int) -> Runner:
 
     def submit(tasks: list[dict]) -> Iterator[tuple[str, dict]]:
         stop = threading.Event()
+        forkserver = _forkserver()
         with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="sweep") as pool:
-            futures = {pool.submit(run_point, task, stop.is_set): task["run_id"] for task in tasks}
+            futures = {
+                pool.submit(run_point, task, stop.is_set, forkserver): task["run_id"]
+                for task in tasks
+            }
             try:
                 for future in as_completed(futures):
                     yield futures[future], future.result()
@@ -430,6 +537,24 @@ def _local_runner(workers: int) -> Runner:
                     future.cancel()
 
     return submit
+
+
+def _forkserver() -> multiprocessing.context.BaseContext | None:
+    """The multiprocessing forkserver that forks this sweep's points, its server having
+    imported coopest's modules (never libsumo: each point imports its own), so that a point
+    does not pay the imports (≈ 1 s); None where there is none (Windows) or it cannot start:
+    the points are then started as new processes."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return None
+    from multiprocessing import forkserver  # POSIX only
+
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(list(FORKSERVER_PRELOAD))
+    try:
+        forkserver.ensure_running()  # now, rather than in a point's thread
+    except OSError:  # e.g. a TMPDIR too long for the path of its socket (AF_UNIX: 108 bytes)
+        return None
+    return context
 
 
 def _dask_runner(address: str) -> Runner:

@@ -3,11 +3,14 @@ SIGINT / SIGTERM of `coopest sweep` and `coopest run`, `coopest run --gui` witho
 Real processes, a real Dask LocalCluster, real SUMO; the signals are sent to the running
 processes while their run folders are being written."""
 
+import contextlib
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -89,17 +92,31 @@ def recording(parent: Path, name: str) -> Path | None:
 
 
 def point_processes(folder: Path) -> list[psutil.Process]:
-    """The live point processes (`python -m coopest.sweep FOLDER`) of run folder `folder`."""
+    """The live processes running the point of run folder `folder`: those with a file open in
+    its temporary folder (`.NAME.*`: the tables it is recording). A local sweep forks its points
+    from a forkserver, so their command line is the forkserver's."""
+    prefix = str(folder.with_name(f".{folder.name}."))
     found = []
-    for p in psutil.process_iter(["cmdline", "status"]):
-        cmd = p.info["cmdline"] or []
-        if (
-            p.info["status"] != psutil.STATUS_ZOMBIE
-            and "coopest.sweep" in cmd
-            and str(folder) in cmd
-        ):
-            found.append(p)
+    for p in psutil.process_iter(["status"]):
+        if p.info["status"] == psutil.STATUS_ZOMBIE:
+            continue
+        with contextlib.suppress(psutil.AccessDenied, psutil.NoSuchProcess):
+            if any(f.path.startswith(prefix) for f in p.open_files()):
+                found.append(p)
     return found
+
+
+@pytest.fixture
+def short_tmp():
+    """An empty folder with a short path (an AF_UNIX socket's path has at most 108 bytes)."""
+    folder = Path(tempfile.mkdtemp(prefix="coopest-"))
+    yield folder
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+def libsumo_loaded(process: psutil.Process) -> bool:
+    """Whether libsumo's shared library is mapped into `process` (one libsumo per process)."""
+    return any("libsumo" in Path(m.path).name for m in process.memory_maps())
 
 
 def start_time(out: Path, run: str) -> str:
@@ -184,7 +201,7 @@ def test_a_dask_worker_killed_mid_sweep(experiment, tmp_path, cluster):
 
 @pytest.mark.parametrize("where", ["local", "dask"])
 def test_sigint_of_a_sweep_keeps_the_finished_points_and_resume_reruns_the_rest(
-    experiment, tmp_path, where
+    experiment, tmp_path, short_tmp, where
 ):
     if where == "dask":
         from dask.distributed import LocalCluster
@@ -193,8 +210,8 @@ def test_sigint_of_a_sweep_keeps_the_finished_points_and_resume_reruns_the_rest(
         runner = ["--scheduler", cluster.scheduler_address]
     else:
         cluster, runner = None, ["--workers", "2"]
-    scratch = tmp_path / "tmp"  # the points' TMPDIR: their SUMO work folders
-    scratch.mkdir()
+    # the points' TMPDIR (their SUMO work folders), short: the forkserver's socket lives there
+    scratch = short_tmp
     env = {**os.environ, "TMPDIR": str(scratch)}
     out = tmp_path / where
     runs = out / "runs"
@@ -203,6 +220,10 @@ def test_sigint_of_a_sweep_keeps_the_finished_points_and_resume_reruns_the_rest(
         wait_for(lambda: (runs / SHORT).is_dir() and recording(runs, LONG), "one point done "
                  f"and {LONG} recording", sweep)  # fmt: skip
         (point,) = point_processes(runs / LONG)
+        if where == "local":  # forked from a forkserver that never loads SUMO itself
+            server = psutil.Process(point.ppid())
+            assert server.pid != sweep.pid and server.ppid() == sweep.pid
+            assert libsumo_loaded(point) and not libsumo_loaded(server)
         started = time.monotonic()
         sweep.send_signal(signal.SIGINT)
         rc, _, err = finish(sweep, timeout=60)
