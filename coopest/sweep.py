@@ -46,6 +46,7 @@ import itertools
 import json
 import math
 import multiprocessing
+import multiprocessing.connection
 import multiprocessing.context
 import os
 import shutil
@@ -204,6 +205,12 @@ def run_point(
     return _failed(why or _process_error(proc.returncode, stderr))
 
 
+# Held while a forked point's process is started or its exit status read: Process.start reaps
+# the other points' ended processes, and two threads reading one exit status at once leave one
+# of them with 255 (multiprocessing's forkserver reads it from a pipe, once).
+_REAPING = threading.Lock()
+
+
 class _ForkedPoint:
     """A point process forked from a forkserver: the part of subprocess.Popen's interface that
     run_point uses. Its task goes in as an argument, its stdout to /dev/null and its stderr to
@@ -218,27 +225,32 @@ class _ForkedPoint:
             name=f"coopest point {folder.name}",
         )
         self._exitcode: int | None = None  # kept once the process object is closed
-        self._process.start()
+        with _REAPING:
+            self._process.start()
 
     @property
     def returncode(self) -> int | None:
-        return self._exitcode if self._exitcode is not None else self._process.exitcode
+        if self._exitcode is None:
+            with _REAPING:
+                return self._process.exitcode
+        return self._exitcode
 
     def poll(self) -> int | None:
         return self.returncode
 
     def communicate(self, _input: str | None = None, timeout: float | None = None):
         """(None, its stderr) once it has ended; TimeoutExpired if it is still running."""
-        self._process.join(timeout)
-        if self._process.exitcode is None:
+        if not multiprocessing.connection.wait([self._process.sentinel], timeout):
             raise subprocess.TimeoutExpired(self._process.name, timeout)
+        with _REAPING:
+            self._process.join()
         try:
             return None, self.stderr_path.read_text(encoding="utf-8", errors="replace")
         except FileNotFoundError:  # killed before it opened the file
             return None, ""
 
     def send_signal(self, sig: int) -> None:
-        if self._process.exitcode is None:
+        if self.returncode is None:
             with contextlib.suppress(ProcessLookupError):
                 os.kill(self._process.pid, sig)
 
@@ -249,9 +261,11 @@ class _ForkedPoint:
         return self
 
     def __exit__(self, *exc) -> None:
-        self._process.join()
-        self._exitcode = self._process.exitcode
-        self._process.close()
+        multiprocessing.connection.wait([self._process.sentinel])
+        with _REAPING:
+            self._process.join()
+            self._exitcode = self._process.exitcode
+            self._process.close()
         self.stderr_path.unlink(missing_ok=True)
 
 
