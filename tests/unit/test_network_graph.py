@@ -94,6 +94,17 @@ def test_ring_lattice_links_the_nearest_vertices_on_each_side(n, degree):
     assert np.all(np.diff(adjacency.indptr) == degree)
 
 
+@pytest.mark.parametrize("degree", [1, 3, -2])
+def test_ring_lattice_refuses_an_odd_or_negative_degree(degree):
+    with pytest.raises(ValueError, match="even and ≥ 0"):
+        ring_lattice(6, degree)
+
+
+def test_ring_lattice_of_degree_zero_has_no_edges():
+    adjacency = ring_lattice(6, 0)
+    assert adjacency.shape == (6, 6) and adjacency.nnz == 0
+
+
 def test_ring_lattice_over_too_few_vertices_is_complete():
     assert edge_set(ring_lattice(4, 6)) == edge_set(complete_graph(4))
 
