@@ -33,7 +33,7 @@ from pathlib import Path
 import pandas as pd
 
 from coopest import config
-from coopest.sweep import WALL_COLUMNS, _forkserver, expand, run_point, run_sweep
+from coopest.sweep import WALL_COLUMNS, _forkserver, expand, point_task, run_point, run_sweep
 
 BURN = "s = 0\nfor i in range(6_000_000):\n    s += i\n"
 
@@ -73,8 +73,7 @@ def startup_per_point(points: int, out: Path) -> dict[str, float]:
         for name, server in (("forkserver", forkserver), ("process", None)):
             runs = out / name
             runs.mkdir(parents=True, exist_ok=True)
-            task = {"run_id": point.run_id, "runs_dir": str(runs), "timeout_s": 0,
-                    "toml": config.to_toml(point.experiment), "argv": ["bench_sweep"]}  # fmt: skip
+            task = point_task(point, runs, 0, ["bench_sweep"])
             t0 = time.perf_counter()
             result = run_point(task, forkserver=server)
             wall = time.perf_counter() - t0

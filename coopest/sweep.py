@@ -18,7 +18,7 @@ exceeds `sweep.timeout_s` or whose process dies is recorded as failed with its e
 partial folder is removed and the other points go on. Locally at most `workers` such processes
 run at once (threads only wait on them), each forked from the sweep's forkserver
 (multiprocessing), a process that has imported coopest, numpy, scipy, pandas and numba's
-kernels' modules (`FORKSERVER_PRELOAD`) but never libsumo, so that a point does not pay ≈ 1.5 s
+kernels' modules (`FORKSERVER_PRELOAD`) but never libsumo, so that a point does not pay ≈ 1 s
 of imports; it gets the sweep's environment and working directory at its start. With a Dask
 scheduler each point is one Dask task that starts ``python -m coopest.sweep FOLDER`` (the point's
 resolved experiment on stdin) on a worker, so Dask schedules, and a Dask worker never holds
@@ -156,6 +156,17 @@ def _describe(values: dict[str, Any]) -> str:
 # ------------------------------------------------------------------------------ one point
 
 
+def point_task(point: Point, runs: Path, timeout_s: float, argv: list[str]) -> dict[str, Any]:
+    """The task of `run_point` for `point`, its run folder to be made in `runs` (absolute)."""
+    return {
+        "run_id": point.run_id,
+        "runs_dir": str(runs),
+        "toml": config.to_toml(point.experiment),
+        "timeout_s": timeout_s,
+        "argv": argv,
+    }
+
+
 def _never() -> bool:
     return False
 
@@ -221,7 +232,7 @@ class _ForkedPoint:
         self.stderr_path = folder.with_name(f".{folder.name}.stderr")
         self._process = forkserver.Process(
             target=_forked_main,
-            args=(str(folder), payload, str(self.stderr_path), os.getcwd(), dict(os.environ)),
+            args=(str(folder), payload, str(self.stderr_path), os.getcwd(), _point_environment()),
             name=f"coopest point {folder.name}",
         )
         self._exitcode: int | None = None  # kept once the process object is closed
@@ -495,16 +506,7 @@ def run_sweep(
     remove_partial(runs)
     (out / SWEEP_CONFIG).write_text(config.to_toml(exp), encoding="utf-8")
     argv = list(argv if argv is not None else sys.argv)
-    tasks = [
-        {
-            "run_id": p.run_id,
-            "runs_dir": str(runs),
-            "toml": config.to_toml(p.experiment),
-            "timeout_s": exp.sweep.timeout_s,
-            "argv": argv,
-        }
-        for p in todo
-    ]
+    tasks = [point_task(p, runs, exp.sweep.timeout_s, argv) for p in todo]
     results = {p.run_id: _ok(runs / p.run_id) for p in points if p.run_id in done}
     bar = tqdm(total=len(tasks), unit="run", desc=exp.scenario.name, disable=not progress)
     failed = 0

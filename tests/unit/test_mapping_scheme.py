@@ -20,7 +20,7 @@ CELL_M = 50.0
 DT = 0.1
 ICE = (1500.0, 2000.0)  # [m] along the ring: θ = 9 (μ = 0.1) there, θ = 1 (μ = 0.9) elsewhere
 MU_S = 0.9
-KAPPA = 0.02**2  # the noise variance of f per sample
+NOISE_SD = 0.02  # sd of the noise of f per sample (its variance is the residual scale κ)
 
 
 def theta_at(x: np.ndarray) -> np.ndarray:
@@ -30,11 +30,11 @@ def theta_at(x: np.ndarray) -> np.ndarray:
 class Ring:
     """n vehicles on a one-way ring of `edges` edges of EDGE_M with `lanes` lanes, at constant
     speeds; `informative` is the share of steps in which a vehicle's samples are informative
-    (20 samples φ ~ U(0.02, 0.3), f = θ(x)·φ + N(0, 0.02))."""
+    (20 samples φ ~ U(0.02, 0.3), f = θ(x)·φ + N(0, noise_sd), by default NOISE_SD)."""
 
     def __init__(
         self, n: int, seed: int, edges: int = 8, lanes: int = 2, informative=0.5,
-        event: tuple[float, float] = (math.inf, 1.0), noise_sd: float = 0.02,
+        event: tuple[float, float] = (math.inf, 1.0), noise_sd: float = NOISE_SD,
     ):  # fmt: skip
         self.event = event  # (t [s], θ): from t on, θ everywhere (a friction event)
         self.noise_sd = noise_sd
@@ -462,7 +462,7 @@ def test_a_changed_cell_is_learned_once_two_vehicles_have_crossed_it_since(after
     its claim travels — for at least 19 of 20 cells (a vehicle whose visit straddles T claims
     too, and its mixed entry stays until a later claim). The data are noisy (σ = 1), so an entry
     of either surface weighs about as much as one of the other: the map's mixture of old and new
-    entries inflates its fused sd, which hid the second claim in 26 of 90 thawed cells when the
+    entries inflates its fused sd, which hid the second claim in 45 of 60 thawed cells when the
     claim test used that sd (model.md §12)."""
     crossed, late = 0, []
     for seed in range(1, 7):
