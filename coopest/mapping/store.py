@@ -227,25 +227,32 @@ def _newer(r: _Rows, x, y) -> bool:
 
 
 @numba.njit(cache=True)
-def _account(r: _Rows, p: _Cells, row, slot, sign, t_ref, half_life_s):
-    """Add (sign +1) or take away (−1) holder `slot`'s holding of `row` in its sums."""
+def _account(r: _Rows, p: _Cells, row, word, mask, sign, t_ref, half_life_s):
+    """Add (sign +1) or take away (−1) the holding of `row` by the holders in `mask` (one word
+    of the bitsets, number `word`) in their sums. (The kernels' helpers work a word at a time:
+    every call passes all of the store's arrays, and their reference counts cost ≈ 0.5 µs.)"""
     column = r.column[row]
     w = sign * 2.0 ** ((r.last[row] - t_ref) / half_life_s)
     omega, theta = r.omega[row], r.theta[row]
-    s = p.sums[slot, column]
-    if omega > 0:  # an entry that weighs nothing counts no information either
-        s[0] += w * r.a[row]
-    s[1] += w * omega
-    s[2] += w * omega * theta
-    s[3] += w * omega * theta * theta
-    p.count[slot, column] += sign
-    if omega > 0:
-        p.weighing[slot, column] += sign
-    p.held[slot] += sign
-    if p.count[slot, column] == 0:
-        s[:] = 0.0
+    bits_left = mask
+    while bits_left != _NOBODY:
+        low = lowest(bits_left)
+        slot = word * 64 + position(low)
+        bits_left ^= low
+        s = p.sums[slot, column]
+        if omega > 0:  # an entry that weighs nothing counts no information either
+            s[0] += w * r.a[row]
+        s[1] += w * omega
+        s[2] += w * omega * theta
+        s[3] += w * omega * theta * theta
+        p.count[slot, column] += sign
+        if omega > 0:
+            p.weighing[slot, column] += sign
+        p.held[slot] += sign
+        if p.count[slot, column] == 0:
+            s[:] = 0.0
     if p.changed.shape[0] and omega > 0:
-        p.changed[column, slot // 64] |= np.uint64(1) << np.uint64(slot % 64)
+        p.changed[column, word] |= mask
         p.column_changed[column] = True
 
 
@@ -272,50 +279,59 @@ def _release(r: _Rows, p: _Cells, state, row, word, mask, t_ref, half_life_s):
         return
     r.holders[row, word] &= ~lost
     r.forwarded[row, word] &= ~lost
-    while lost != _NOBODY:
-        low = lowest(lost)
-        _account(r, p, row, word * 64 + position(low), -1.0, t_ref, half_life_s)
-        lost ^= low
+    _account(r, p, row, word, lost, -1.0, t_ref, half_life_s)
     _bury(r, state, row)
 
 
 @numba.njit(cache=True)
-def _claim(r: _Rows, p: _Cells, state, slot, column, start, source, t_ref, half_life_s):
-    """Holder `slot` learns a claim of a change of cell `column` by `source` at `start`; it
-    keeps the newest claims of F + 1 distinct sources, and if the newest claim beyond them
-    (the (F + 2)-th newest source's) moves on, it forgets the cell's entries whose visits began
-    before it."""
-    times, sources = p.claim_t[slot, column], p.claim_source[slot, column]
+def _push_claim(times, sources, start, source) -> float:
+    """Enter a claim by `source` at `start` into one (holder, cell)'s newest-first claims of
+    F + 1 distinct sources; returns the claim pushed out of the list (this one, or the oldest
+    kept), or NOT_SINCE when the source was already among them (its time grows, it moves up)."""
     depth = len(times)
     at = depth  # where the claim goes in the newest-first list (depth: beyond it)
     for j in range(depth):
         if sources[j] == source:
             at = j
             break
-    if at < depth:  # a source already among the newest: its time grows, it moves up
+    if at < depth:
         times[at] = max(times[at], start)
         while at > 0 and times[at] > times[at - 1]:
             times[at], times[at - 1] = times[at - 1], times[at]
             sources[at], sources[at - 1] = sources[at - 1], sources[at]
             at -= 1
-        return
-    second = start  # the claim pushed out of the list (this one, or the oldest kept)
+        return NOT_SINCE
+    pushed_out = start
     if start > times[depth - 1]:
-        second = times[depth - 1]
+        pushed_out = times[depth - 1]
         at = depth - 1
         while at > 0 and start > times[at - 1]:
             times[at], sources[at] = times[at - 1], sources[at - 1]
             at -= 1
         times[at], sources[at] = start, source
-    if second <= p.since[slot, column]:
-        return
-    p.since[slot, column] = second
-    word, mask = slot // 64, np.uint64(1) << np.uint64(slot % 64)
-    row = p.column_head[column]
-    while row >= 0:
-        if r.start[row] < second:
-            _release(r, p, state, row, word, mask, t_ref, half_life_s)
-        row = r.column_next[row]
+    return pushed_out
+
+
+@numba.njit(cache=True)
+def _claim(r: _Rows, p: _Cells, state, word, mask, column, start, source, t_ref, half_life_s):
+    """The holders in `mask` (one word, number `word`) learn a claim of a change of cell
+    `column` by `source` at `start`; each keeps the newest claims of F + 1 distinct sources,
+    and if the newest claim beyond them (the (F + 2)-th newest source's) moves on, it forgets
+    the cell's entries whose visits began before it."""
+    bits_left = mask
+    while bits_left != _NOBODY:
+        low = lowest(bits_left)
+        slot = word * 64 + position(low)
+        bits_left ^= low
+        since = _push_claim(p.claim_t[slot, column], p.claim_source[slot, column], start, source)
+        if since <= p.since[slot, column]:
+            continue
+        p.since[slot, column] = since
+        row = p.column_head[column]
+        while row >= 0:
+            if r.start[row] < since and r.holders[row, word] & low != _NOBODY:
+                _release(r, p, state, row, word, low, t_ref, half_life_s)
+            row = r.column_next[row]
 
 
 @numba.njit(cache=True)
@@ -328,13 +344,9 @@ def _receive(r, p, table, shift, state, v, vid, theta, omega, key, column, recei
     for i in range(len(vid)):
         if v.claim[i]:
             for w in range(width):
-                word = receivers[i, w]
-                while word != _NOBODY:
-                    low = lowest(word)
-                    slot = w * 64 + position(low)
-                    _claim(r, p, state, slot, column[i], v.start[i], v.source[i], t_ref,
-                           half_life_s)  # fmt: skip
-                    word ^= low
+                if receivers[i, w] != _NOBODY:
+                    _claim(r, p, state, w, receivers[i, w], column[i], v.start[i], v.source[i],
+                           t_ref, half_life_s)  # fmt: skip
         _, head = _head(table, shift, r.key, key[i])
         target = head
         while target >= 0 and r.vid[target] != vid[i]:
@@ -377,15 +389,13 @@ def _receive(r, p, table, shift, state, v, vid, theta, omega, key, column, recei
         while other >= 0:
             if other != target and not _newer(r, other, target):
                 for w in range(width):
-                    _release(r, p, state, other, w, gain[w], t_ref, half_life_s)
+                    if r.holders[other, w] & gain[w] != _NOBODY:
+                        _release(r, p, state, other, w, gain[w], t_ref, half_life_s)
             other = r.key_next[other]
         for w in range(width):
-            word = gain[w]
-            r.holders[target, w] |= word
-            while word != _NOBODY:
-                low = lowest(word)
-                _account(r, p, target, w * 64 + position(low), 1.0, t_ref, half_life_s)
-                word ^= low
+            if gain[w] != _NOBODY:
+                r.holders[target, w] |= gain[w]
+                _account(r, p, target, w, gain[w], 1.0, t_ref, half_life_s)
         r.waiting[target] = True
         r.gained_at[target] = t
         _bury(r, state, target)
@@ -531,7 +541,8 @@ def _release_rows(r, p, state, rows, masks, t_ref, half_life_s):
     """Row rows[i] loses the holders in masks[i] ((k, width) bitsets)."""
     for i in range(len(rows)):
         for w in range(masks.shape[1]):
-            _release(r, p, state, rows[i], w, masks[i, w], t_ref, half_life_s)
+            if r.holders[rows[i], w] & masks[i, w] != _NOBODY:
+                _release(r, p, state, rows[i], w, masks[i, w], t_ref, half_life_s)
 
 
 # ---------------------------------------------------------------------------- the store
