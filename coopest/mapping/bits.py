@@ -3,7 +3,7 @@ s mod 64 of word s // 64. One OR combines 64 holders at once, which is what make
 thousand vehicles affordable (a beacon's entries reach all of its receivers in a few words).
 
 The numpy functions work on many sets at once; `lowest` and `position` are for the compiled
-kernels (coopest.mapping.store, coopest.mapping.kernels), which walk the members of a set."""
+kernels (`first_members` here, coopest.mapping.store), which walk the members of a set."""
 
 from __future__ import annotations
 
@@ -90,3 +90,36 @@ def lowest(word: np.uint64) -> np.uint64:
 def position(low: np.uint64) -> int:
     """The position 0 … 63 of a word's only set bit."""
     return _POSITION_OF[(low * _DE_BRUIJN) >> _SHIFT]
+
+
+@numba.njit(cache=True)
+def first_members(words: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Of the sets in the rows of `words` ((rows, width), in priority order), each slot's first
+    limit[slot] memberships: (row, slot) pairs by row, then slot. `limit` ((width · 64,) int64)
+    is reduced by what is taken; the walk stops once every slot has its share."""
+    width = words.shape[1]
+    room = np.zeros(width, dtype=np.uint64)  # the slots that still take
+    remaining, total = 0, 0
+    for slot in range(len(limit)):
+        if limit[slot] > 0:
+            room[slot // WORD] |= _ONE << np.uint64(slot % WORD)
+            remaining += 1
+            total += limit[slot]
+    rows, slots = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64)
+    taken = 0
+    for row in range(len(words)):
+        if remaining == 0:
+            break
+        for w in range(width):
+            members = words[row, w] & room[w]
+            while members != 0:
+                low = lowest(members)
+                members ^= low
+                slot = w * WORD + position(low)
+                rows[taken], slots[taken] = row, slot
+                taken += 1
+                limit[slot] -= 1
+                if limit[slot] == 0:
+                    room[w] ^= low
+                    remaining -= 1
+    return rows[:taken], slots[:taken]

@@ -379,7 +379,8 @@ class MapScheme:
             grown = (rows.a >= k.min_information) & (rows.n > rows.sent_n)
             fresh = np.flatnonzero(grown & ~recent)
             rows.sent_n[fresh], rows.sent_t[fresh] = rows.n[fresh], t
-            limit = np.full(self.store.capacity, k.entries_per_beacon)
+            limit = np.zeros(self.store.capacity, dtype=np.int64)
+            limit[rows.slot] = k.entries_per_beacon
             limit[rows.slot[fresh]] -= 1
             row, slot = self._choose(t, limit)
             sender = np.concatenate([fresh, self._row_of_slot(rows)[slot]])
@@ -420,8 +421,7 @@ class MapScheme:
     def _choose(self, t: float, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Up to limit[slot] (row, slot) holdings per holder that it gained within
         forward_window_s and has not forwarded: its own entries first, then by increasing μ̂
-        (to 0.01, then in row order). Reads only the rows it needs: the holders' own rows,
-        then the others in μ̂ order, chunk by chunk, until every holder is full."""
+        (to 0.01, then in row order)."""
         store = self.store
         waiting = store.offered(t, self.k.forward_window_s)
         e = take(store.entries, waiting)
@@ -435,24 +435,8 @@ class MapScheme:
         own = self._first_per_slot(waiting[mine], source[mine], limit)
         store.mark_forwarded(*own)
         offers = store.holders[waiting] & ~store.forwarded[waiting]
-        chosen = [own]
-        size, begin = self.k.entries_per_beacon, 0
-        while begin < len(waiting):
-            # the holders with room that still have something to offer from here on
-            rest = np.bitwise_or.reduce(offers[begin:], axis=0)
-            open_ = np.flatnonzero(limit > 0)
-            open_ = open_[(rest[open_ // bits.WORD] & bits.bit(open_)) != 0]
-            if not len(open_):
-                break
-            offer = bits.column(offers[begin : begin + size], open_)
-            # each holder takes its first limit offers, in row (priority) order
-            taken = offer & (np.cumsum(offer, axis=0, dtype=np.int32) <= limit[open_])
-            at, holder = np.nonzero(taken)
-            chosen.append((waiting[begin + at], open_[holder]))
-            limit[open_] -= taken.sum(axis=0)
-            begin += size
-            size *= 2
-        row, slot = (np.concatenate(part) for part in zip(*chosen, strict=True))
+        at, slot = bits.first_members(offers, limit)  # each holder's first offers by priority
+        row, slot = np.concatenate([own[0], waiting[at]]), np.concatenate([own[1], slot])
         store.mark_forwarded(row[len(own[0]) :], slot[len(own[0]) :])
         return row, slot
 

@@ -272,3 +272,23 @@ def test_superseded_and_forgotten_versions_are_compacted_away():
     check_against(store, reference, 1.0)
     assert store.size == len(index)  # the old rows are gone
     assert len(store) == len(current(reference[1]).cell)
+
+
+@settings(max_examples=60)
+@given(
+    st.lists(st.lists(st.integers(0, SLOTS - 1), max_size=SLOTS), max_size=30),
+    st.lists(st.integers(-1, 4), min_size=2 * 64, max_size=2 * 64),
+)
+def test_each_slot_takes_its_first_memberships_up_to_its_limit(rows, limits):
+    """bits.first_members (the beacon's choice of what to forward) against a walk set by set."""
+    words = receivers_of(rows, width=2)
+    limit = np.array(limits, dtype=np.int64)
+    expected, left = [], limit.copy()
+    for row, members in enumerate(rows):
+        for slot in sorted(set(members)):
+            if left[slot] > 0:
+                expected.append((row, slot))
+                left[slot] -= 1
+    at, slot = bits.first_members(words, limit)
+    assert list(zip(at.tolist(), slot.tolist(), strict=True)) == expected
+    assert np.array_equal(limit, left)
