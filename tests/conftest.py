@@ -16,6 +16,13 @@ settings.register_profile("coopest", derandomize=True, database=None, deadline=1
 settings.load_profile("coopest")
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The files marked `long` first, otherwise the collection order: with `-n` the workers
+    take files in this order (pyproject: --no-loadscope-reorder), so the fixtures that run a
+    study start at once, side by side, instead of last with nothing left to run beside them."""
+    items.sort(key=lambda item: item.get_closest_marker("long") is None)
+
+
 def run_cli(
     *args: str, cwd: Path | None = None, timeout: float = 600
 ) -> subprocess.CompletedProcess:

@@ -14,7 +14,7 @@ from coopest.physics.wheel import GRAVITY
 from tests.claims import mean
 from tests.conftest import ROOT, run_cli
 
-pytestmark = pytest.mark.sumo
+pytestmark = [pytest.mark.sumo, pytest.mark.long]
 
 HIGHWAY = str(ROOT / "experiments" / "icy_highway.toml")
 ICE_MU = 0.1  # e3 and w3 of sumo_nets/highway

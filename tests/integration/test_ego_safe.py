@@ -14,6 +14,8 @@ from coopest.sim.sumo import SumoSimulation
 from tests.claims import share
 from tests.conftest import run_cli
 
+pytestmark = pytest.mark.long
+
 OBSTACLE = "experiments/icy_obstacle.toml"
 V_REF = 30.0
 LENGTH_M = 5.0  # SUMO's default vType: the ego and the obstacle

@@ -12,7 +12,7 @@ import pytest
 from tests import claims
 from tests.conftest import run_cli
 
-pytestmark = pytest.mark.sumo
+pytestmark = [pytest.mark.sumo, pytest.mark.long]
 
 EVENT_S = 15.0
 DURATION_S = 40.0

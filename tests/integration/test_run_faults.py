@@ -20,6 +20,8 @@ import pytest
 from tests.conftest import ROOT
 from tests.integration.test_sweep import assert_csv_equals_parquet, run_folders, table_of
 
+pytestmark = pytest.mark.long
+
 # p000 is short, p001 long (several seconds of recording): a fault lands while p001 runs
 FAULT_SWEEP = """
 [scenario]
