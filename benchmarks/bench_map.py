@@ -22,12 +22,13 @@ bytes per vehicle every 5 minutes: they level off once entries reach map.max_age
 
 Run: ``.venv/bin/python benchmarks/bench_map.py [--vehicles 1000]``.
 
-Measured (2 shared cores, load average 5–7; 60 s warm-up, 20 s measured; full beacons of 24,
-≈ 52 links received per vehicle, beacon 976 B): at 1000 vehicles map_ms_p50 ≈ 18 ms with
-1 % of dry steps informative (beacon ≈ 8, round ≈ 9.5, adapt ≈ 0.6), ≈ 17.6 ms with none,
-≈ 24.5 ms with 5 %; 7 ms at 200 and 10.5 ms at 500 vehicles (1 %); radio ≈ 5 ms at 1000.
-Memory over one simulated hour at 200 vehicles (5 %): 4 600–4 700 entries and ≈ 75 kB per
-vehicle from 300 s to 3600 s (max_entries binds).
+Measured (quiet 2-core machine; 60 s warm-up, 20 s measured; full beacons of 24, ≈ 52 links
+received per vehicle, beacon 976 B; docs/model.md §12): at 1000 vehicles map_ms_p50 ≈ 16.3 ms
+with 1 % of dry steps informative (beacon ≈ 6, round ≈ 9.5, adapt ≈ 0.8; 24.2 ms before the
+merge kernel's helpers worked by words and the beacon choice was compiled), 1.8 ms at 100;
+radio ≈ 5 ms at 1000. `--trim 2`: +7–14 % at 1000 (model.md §15). Memory over one simulated
+hour at 200 vehicles (5 %): 4 600–4 700 entries and ≈ 75 kB per vehicle from 300 s to 3600 s
+(max_entries binds).
 """
 
 from __future__ import annotations
