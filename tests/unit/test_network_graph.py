@@ -1,6 +1,7 @@
 """Communication graphs (model.md §6): range graph against brute force, fixed topologies,
 components."""
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -163,3 +164,39 @@ def test_connected_components_against_union_find():
 def test_directed_links_need_one_position_per_vertex():
     with pytest.raises(ValueError):
         directed_links(path_graph(3), np.zeros((2, 2)))
+
+
+def test_negative_endpoints_are_refused_with_their_own_message():
+    with pytest.raises(ValueError, match=r"lie in \[0, 3\)"):
+        edge_list_graph(3, [(-1, 0)])
+    with pytest.raises(ValueError, match="indices ≥ 0"):
+        fixed_topology("edges", 3, edges=((-1, 0),))
+
+
+def test_the_ring_topology_has_degree_two_unless_told():
+    assert edge_set(fixed_topology("ring", 6)) == edge_set(ring_lattice(6, 2))
+
+
+def test_positions_must_be_points_in_the_plane():
+    for bad in (np.zeros(3), np.zeros((3, 3))):
+        with pytest.raises(ValueError, match=r"shape \(N, 2\)"):
+            range_graph(bad, 10.0)
+
+
+def test_a_graph_beyond_the_int16_vertex_range_keeps_its_indices():
+    """Above 32 767 vertices the adjacency is sorted in int32 (int16 would wrap round)."""
+    n = 40_000
+    adjacency = path_graph(n)
+    assert_adjacency(adjacency, n)
+    assert edge_set(adjacency) == {(i, i + 1) for i in range(n - 1)}
+
+
+def test_directed_links_are_frozen():
+    links = range_links(np.array([[0.0, 0.0], [3.0, 4.0]]), 10.0)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        links.src = links.dst
+
+
+def test_a_self_loop_is_refused_on_a_one_vehicle_fleet_too():
+    with pytest.raises(ValueError, match="itself"):
+        fixed_topology("edges", 1, edges=((0, 0),))
