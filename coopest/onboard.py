@@ -169,7 +169,7 @@ def _make_kernel(fingerprint: str, square_root_stribeck: bool, adapts_bank: bool
                 ff = lspi.lowpass(f_filt[i], f, lsp)
                 pf = lspi.lowpass(phi_filt[i], phi, lsp)
                 zhat[i], f_filt[i], phi_filt[i] = zh, ff, pf
-                m_pp, m_pf, _, m_d, m_b, m_dd = rls.sample_moments(ff, pf, sens, vr_meas[i], est)
+                m_pp, m_pf, m_d, m_b, m_dd = rls.sample_moments(ff, pf, sens, vr_meas[i], est)
                 s_pp[i] += m_pp
                 s_pf[i] += m_pf
                 s_d[i] += m_d

@@ -141,13 +141,13 @@ class RlsConstants(NamedTuple):
 
 @jitable
 def sample_moments(f, phi, sensitivity, vr, k):
-    """(w·φ², w·φ·f, w·f², w·d, w·b, w²·d²) of one sample (module doc); `sensitivity` is
+    """(w·φ², w·φ·f, w·d, w·b, w²·d²) of one sample (module doc); `sensitivity` is
     s = σ0·σ1·ẑ/g(vr) and `vr` the measured slip [m/s]."""
     w = where(np.abs(phi) > k.phi_min, 1.0 / (1.0 + k.alpha_n * phi * phi), 0.0)
     d = sensitivity * sensitivity * k.slip_var
     wd = w * d
     b = w * sensitivity * np.sign(vr) * k.slip_cov
-    return w * phi * phi, w * phi * f, w * f * f, wd, b, wd * wd
+    return w * phi * phi, w * phi * f, wd, b, wd * wd
 
 
 @jitable

@@ -104,7 +104,7 @@ def test_bias_compensation_removes_the_errors_in_variables_bias():
     phi = s * np.abs(vr + eps)
     k = constants(alpha_n=0.0, slip_var=sigma**2, slip_cov=4.9505 * sigma**2)
     moments = np.array(rls.sample_moments(f, phi, s, vr + eps, k))
-    s_pp, s_pf, _, s_d, s_b, _ = moments.sum(axis=1)
+    s_pp, s_pf, s_d, s_b, _ = moments.sum(axis=1)
     compensated, plain = (s_pf - s_b) / (s_pp - s_d), s_pf / s_pp
     standard_error = 4 * np.std(f - theta * phi) / np.sqrt(np.sum(phi**2))
     assert abs(compensated - theta) < standard_error
@@ -118,6 +118,25 @@ def test_gate_needs_information_and_significance():
     )
     np.testing.assert_allclose(info, [0.5, 5.0, 1.0])
     assert list(used) == [False, True, False]  # too little; enough; within 3 noise sd of 0
+
+
+def test_the_gate_is_strictly_three_noise_sd():
+    """Σ w·(φ² − d) > 3·√(2·Σ w²·d²): with Σ w²·d² = 2 the noise sd is 2, the bound 6."""
+    k = constants(info_gate=0.0, noise_var=1.0)
+    _, _, used = rls.block_information(np.array([5.9, 6.0, 6.1, 7.9]), 0.0, 0.0, 0.0, 2.0, k)
+    assert list(used) == [False, False, True, True]
+
+
+def test_forgetting_stops_where_the_covariance_would_pass_its_maximum():
+    """Forgetting everything (ℓ → 0) keeps exactly 1/P_max of the old information: the block
+    then adds to it, P = 1/(1/P_max + I), and θ̂ weighs the old estimate by 1/P_max."""
+    k = constants(memory=0.0, p_max=100.0)
+    theta, p = 2.0, 0.1  # the whole information 10, prior and data
+    info, cross = 0.5, 0.5 * 3.0
+    new_theta, new_p, *_ = rls.update(theta, p, 1.0, 4.0, info, cross, True, False, 1e-12, k)
+    kept = 1.0 / k.p_max
+    assert new_p == pytest.approx(1.0 / (kept + info), rel=1e-12)
+    assert new_theta == pytest.approx((theta * kept + cross) / (kept + info), rel=1e-12)
 
 
 def test_cusum_false_alarm_rate_and_detection_delay_follow_theory():
@@ -204,7 +223,15 @@ def test_compiled_functions_match_the_numpy_references():
 def test_constants_refuse_a_threshold_that_cannot_alarm():
     with pytest.raises(ValueError, match="CUSUM"):
         constants_with_setting("cusum_threshold", 0.0)
+    assert constants_with_setting("cusum_threshold", 0.5).cusum_threshold == 0.5
     assert constants_with_setting("change_detection", "none").cusum_threshold == math.inf
+
+
+def test_without_bias_compensation_the_slip_terms_are_zero():
+    """d and b of model.md §5 come from ρ·σ_ε² and ρ·c_εf only when compensation is on."""
+    on, off = (constants_with_setting("bias_compensation", flag) for flag in (True, False))
+    assert on.slip_var > 0 and on.slip_cov != 0
+    assert off.slip_var == 0 and off.slip_cov == 0
 
 
 def constants_with_setting(name, value):
