@@ -227,6 +227,17 @@ def test_constants_refuse_a_threshold_that_cannot_alarm():
     assert constants_with_setting("change_detection", "none").cusum_threshold == math.inf
 
 
+def test_the_filtered_noise_variance_scales_with_the_filter_s_dc_gain_squared():
+    """The 1/(s+λ) filter passes the noise of f with its gain at zero frequency: σ_f² on the
+    filtered f is the unfiltered one times dc_gain² (1/λ² for a λ of 5/s, model.md §5)."""
+    plain = constants_with_setting("filter_lambda", 0.0)
+    filtered = constants_with_setting("filter_lambda", 5.0)
+    exp = config.replace(config.load(None), **{"estimator.filter_lambda": 5.0})
+    gain = lspi.LspiConstants.of(exp.estimator, exp.tyre, H).dc_gain
+    assert gain == pytest.approx(1.0 / 5.0, rel=1e-2)
+    assert filtered.noise_var == pytest.approx(plain.noise_var * gain**2, rel=1e-12)
+
+
 def test_without_bias_compensation_the_slip_terms_are_zero():
     """d and b of model.md §5 come from ρ·σ_ε² and ρ·c_εf only when compensation is on."""
     on, off = (constants_with_setting("bias_compensation", flag) for flag in (True, False))
