@@ -14,6 +14,7 @@ from coopest import config
 from coopest.estimation import lspi, rls
 from coopest.estimation.rls import RlsBank, RlsConstants
 from coopest.physics import sensors
+from coopest.physics.wheel import GRAVITY
 
 H = 1e-3
 
@@ -249,3 +250,42 @@ def constants_with_setting(name, value):
     exp = config.replace(config.load(None), **{f"estimator.{name}": value})
     k = lspi.LspiConstants.of(exp.estimator, exp.tyre, H)
     return RlsConstants.of(exp.estimator, exp.tyre, k, (4e-6, 0.0), 0.05)
+
+
+def test_the_noise_variance_of_f_is_that_of_its_linear_combination_of_errors():
+    """f = … + (σ1 + σ2)·ε − μ_meas with μ's error from the accelerometer: var f = g²·σ_ε²
+    − 2·g·c_εμ + (σ_a/G)², g = σ1 + σ2 (model.md §5), here with a non-zero covariance."""
+    exp = config.load(None)
+    k = lspi.LspiConstants.of(exp.estimator, exp.tyre, H)
+    variance, covariance, accel_sigma = 4e-6, 1.5e-6, 0.05
+    got = RlsConstants.of(exp.estimator, exp.tyre, k, (variance, covariance), accel_sigma)
+    g = exp.tyre.sigma1 + exp.tyre.sigma2
+    expected = g**2 * variance - 2 * g * covariance + (accel_sigma / GRAVITY) ** 2
+    assert got.noise_var == pytest.approx(expected * k.dc_gain**2, rel=1e-12)
+
+
+def test_a_sample_s_weight_is_one_over_one_plus_alpha_phi_squared():
+    k = constants(alpha_n=1.0, phi_min=0.0, slip_var=0.0, slip_cov=0.0)
+    phi, f = 0.5, 0.2
+    w_pp, w_pf, *_ = rls.sample_moments(f, phi, 1.0, 0.1, k)
+    w = 1.0 / (1.0 + phi**2)
+    assert (w_pp, w_pf) == pytest.approx((w * phi**2, w * phi * f), rel=1e-12)
+
+
+def test_normalised_scores_are_the_formulas_of_the_module():
+    """ζ = (J − θ̂·I)/√(κ·I·(1 + I·P) + (I·ε·θ̂)²) and ζ_noise = (J − θ̂·I)/√(I·(1 + I·P)), at
+    a small I where the guard against 0/0 must not count."""
+    k = constants(model_sd=0.1)
+    info, cross, theta, p, scale = 0.5, 1.6, 2.0, 0.1, 1.5
+    zeta, zeta_noise = rls.normalised_scores(cross, info, theta, p, scale, True, k)
+    score, noise = cross - theta * info, info * (1 + info * p)
+    assert zeta == pytest.approx(score / math.sqrt(scale * noise + (info * 0.1 * theta) ** 2))
+    assert zeta_noise == pytest.approx(score / math.sqrt(noise), rel=1e-12)
+
+
+def test_after_an_alarm_both_cusum_sums_restart_at_zero():
+    k = constants()
+    g_pos, g_neg, alarm = rls.cusum(k.cusum_threshold, 0.5, 5.0, True, k)
+    assert alarm and g_pos == 0.0 and g_neg == 0.0
+    g_pos, g_neg, alarm = rls.cusum(0.5, k.cusum_threshold, -5.0, True, k)
+    assert alarm and g_pos == 0.0 and g_neg == 0.0
