@@ -138,6 +138,10 @@ def test_forgetting_stops_where_the_covariance_would_pass_its_maximum():
     kept = 1.0 / k.p_max
     assert new_p == pytest.approx(1.0 / (kept + info), rel=1e-12)
     assert new_theta == pytest.approx((theta * kept + cross) / (kept + info), rel=1e-12)
+    # with the information memory too: ℓ·M/(M + I) = 0.002·0.25 is below the floor 0.001
+    k = constants(memory=1.0, p_max=100.0)
+    _, new_p, *_ = rls.update(theta, p, 1.0, 4.0, 3.0, 9.0, True, False, 0.002, k)
+    assert new_p == pytest.approx(1.0 / (kept + 3.0), rel=1e-12)
 
 
 def test_cusum_false_alarm_rate_and_detection_delay_follow_theory():
@@ -178,6 +182,9 @@ def test_residual_scale_converges_to_the_variance_of_the_scores():
     assert np.mean(scales[1000:]) == pytest.approx(kappa, rel=0.05)
     # unused blocks leave it as it is
     assert rls.residual_scale(num, den, 100.0, 1.0, 1e-6, False) == (num, den)
+    # one block by the formula: weight 1/(1 + I·P) = 0.5, ζ² = 4 within 9·κ, memory 0.99
+    got = rls.residual_scale(10.0, 10.0, 2.0, 1.0, 1.0, True)
+    assert got == pytest.approx((0.99 * 10.0 + 0.5 * 4.0, 0.99 * 10.0 + 0.5), rel=1e-12)
 
 
 def test_standard_deviation_of_mu_is_the_propagated_one():
@@ -289,3 +296,22 @@ def test_after_an_alarm_both_cusum_sums_restart_at_zero():
     assert alarm and g_pos == 0.0 and g_neg == 0.0
     g_pos, g_neg, alarm = rls.cusum(0.5, k.cusum_threshold, -5.0, True, k)
     assert alarm and g_pos == 0.0 and g_neg == 0.0
+
+
+def test_samples_at_or_below_phi_min_and_at_zero_slip_carry_nothing():
+    k = constants(phi_min=0.1, slip_cov=1e-3)
+    for moment in rls.sample_moments(0.3, 0.05, 1.0, 0.01, k):  # |φ| ≤ φ_min: left out
+        assert moment == 0.0
+    *_, b, _ = rls.sample_moments(0.3, 0.5, 1.0, 0.0, k)  # vr = 0: no sign, no slip bias
+    assert b == 0.0
+
+
+def test_cusum_sums_start_at_zero_and_never_go_below():
+    k = constants()
+    assert rls.cusum(0.0, 0.0, 0.0, True, k) == (0.0, 0.0, False)
+
+
+def test_without_information_the_covariance_is_its_maximum():
+    k = constants(p_max=50.0)
+    _, p = rls.estimate(2.0, 1e-9, 0.0, 0.0, k)
+    assert p == pytest.approx(k.p_max, rel=1e-12)
