@@ -133,8 +133,10 @@ def convergence_times(rows: pd.DataFrame, tolerance: float = TOLERANCE) -> pd.Da
 
 def error_by_surface(rows: pd.DataFrame) -> pd.DataFrame:
     """RMSE of μ̂ (local, coop) and the row count on each distinct μ_true (index)."""
-    if rows.empty:
-        return pd.DataFrame(columns=["rows", "rmse_local", "rmse_coop"])
+    if rows.empty:  # typed, so that it concatenates with the others without turning them object
+        columns = {"rows": pd.Series(dtype=np.int64)}
+        columns |= {f"rmse_{bank}": pd.Series(dtype=float) for bank, _ in BANKS}
+        return pd.DataFrame(columns, index=pd.Index([], dtype=float, name="mu_true"))
     mu = rows["mu_true"].round(3)
     frame = pd.DataFrame({"mu_true": mu})
     for bank, _ in BANKS:

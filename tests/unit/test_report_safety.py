@@ -100,3 +100,23 @@ def test_the_liars_figure_draws_the_mean_and_interval_of_every_grid_point(tmp_pa
             caps = [c for c in ax.collections if len(c.get_segments()) == 3]
             tops = {round(float(seg[1, 1]), 12) for c in caps for seg in c.get_segments()}
             assert round(float(means.loc[0.2] + half), 12) in tops
+
+
+def test_a_run_without_connected_vehicles_leaves_the_low_friction_error_of_the_others():
+    """A penetration-0 run has no estimates: its (empty) error by surface must not turn the
+    sweep's columns into objects (`coopest report` failed on such a sweep)."""
+    rows_of_run = pd.DataFrame(
+        {"mu_true": [0.1, 0.1, 0.9], "mu_local": [0.2, 0.0, 0.9], "mu_coop": [0.1, 0.1, 0.8]}
+    )
+    empty = rows_of_run.iloc[:0]
+    by_surface = pd.concat(
+        [
+            report.error_by_surface(empty).reset_index().assign(run="p0"),
+            report.error_by_surface(rows_of_run).reset_index().assign(run="p1"),
+        ],
+        ignore_index=True,
+    )
+    low = report.low_mu_error(by_surface)
+    assert list(low.index) == ["p1"]
+    assert low.loc["p1", "rmse_ice_local"] == pytest.approx(0.1)
+    assert low.loc["p1", "rmse_ice_coop"] == pytest.approx(0.0)
