@@ -315,3 +315,32 @@ def test_without_information_the_covariance_is_its_maximum():
     k = constants(p_max=50.0)
     _, p = rls.estimate(2.0, 1e-9, 0.0, 0.0, k)
     assert p == pytest.approx(k.p_max, rel=1e-12)
+
+
+def test_a_scores_square_enters_the_residual_scale_at_most_nine_times_it():
+    got = rls.residual_scale(10.0, 10.0, 10.0, 1.0, 0.0, True)  # ζ² = 100 > 9·κ = 9
+    assert got == pytest.approx((0.99 * 10.0 + 9.0, 0.99 * 10.0 + 1.0), rel=1e-12)
+
+
+def test_a_block_with_exactly_the_minimum_information_is_used():
+    k = constants(info_gate=5.0, noise_var=1.0)
+    _, _, used = rls.block_information(5.0, 0.0, 0.0, 0.0, 0.0, k)
+    assert used
+
+
+def test_past_p_min_prior_and_data_are_scaled_down_together():
+    """P stops at P_min (model.md §11): the prior's weight and the data's shrink by the same
+    factor 1/(P_min·total), so θ̂ is the unscaled estimate."""
+    k = constants(memory=0.0, p_min=0.01, p0=1.0)
+    theta, p, _, omega_prior = rls.update(2.0, 0.5, 1.0, 1.0, 1000.0, 3000.0, True, False, 1.0, k)
+    total = 1.0 + 1.0 + 1000.0  # the prior 1, the data's 1 before and 1000 now
+    assert p == pytest.approx(k.p_min, rel=1e-12)
+    assert omega_prior == pytest.approx(1.0 / (k.p_min * total), rel=1e-12)
+    assert theta == pytest.approx((1.0 * 1.0 + (2.0 * 2.0 - 1.0) + 3000.0) / total, rel=1e-12)
+
+
+def test_noise_free_sensors_get_the_noise_floor():
+    exp = config.load(None)
+    k = lspi.LspiConstants.of(exp.estimator, exp.tyre, H)
+    got = RlsConstants.of(exp.estimator, exp.tyre, k, (0.0, 0.0), 0.0)
+    assert got.noise_var == pytest.approx(rls.NOISE_FLOOR * k.dc_gain**2, rel=1e-12)
