@@ -194,8 +194,15 @@ def run_tests(tests: list[str]) -> int:
 
 
 def cosmic_ray(tool: str, *args, tree: Path, env: dict) -> str:
+    """cosmic-ray's output; when it fails, its own error output is shown before the exit. (An
+    interrupted `exec` continues where it stopped when run again in the tree with this
+    script's PYTHONPATH and COOPEST_MUTATION_NUMBA_CACHE.)"""
     command = [str(Path(sys.executable).with_name(tool)), *map(str, args)]
-    return subprocess.run(command, cwd=tree, env=env, check=True, capture_output=True).stdout
+    done = subprocess.run(command, cwd=tree, env=env, capture_output=True)
+    if done.returncode:
+        sys.stderr.write(done.stderr.decode(errors="replace")[-4000:])
+        raise SystemExit(f"{' '.join(command)} (in {tree}) exited with {done.returncode}")
+    return done.stdout
 
 
 def forget_survivors(session: Path) -> None:
