@@ -344,3 +344,25 @@ def test_noise_free_sensors_get_the_noise_floor():
     k = lspi.LspiConstants.of(exp.estimator, exp.tyre, H)
     got = RlsConstants.of(exp.estimator, exp.tyre, k, (0.0, 0.0), 0.0)
     assert got.noise_var == pytest.approx(rls.NOISE_FLOOR * k.dc_gain**2, rel=1e-12)
+
+
+def test_a_score_enters_the_cusum_at_most_five_sd():
+    k = constants()
+    g_pos, g_neg, alarm = rls.cusum(0.0, 0.0, 100.0, True, k)  # ζ = 100 enters as 5
+    assert g_pos == pytest.approx(5.0 - k.cusum_drift) and g_neg == 0.0 and not alarm
+
+
+def test_forgetting_never_adds_information():
+    """From a bank wider than P_max (P = 2·P_max) the floor of the decay is above 1: the decay
+    stays at 1, so the old information is kept, not doubled."""
+    k = constants(memory=0.0, p_max=100.0)
+    _, p, *_ = rls.update(2.0, 200.0, 1.0, 0.001, 1.0, 3.0, True, False, 1.0, k)
+    assert p == pytest.approx(1.0 / (1.0 / 200.0 + 1.0), rel=1e-12)
+
+
+def test_the_slip_variance_is_scaled_by_the_filter_s_white_gain():
+    filtered = constants_with_setting("filter_lambda", 5.0)
+    exp = config.replace(config.load(None), **{"estimator.filter_lambda": 5.0})
+    gain = lspi.LspiConstants.of(exp.estimator, exp.tyre, H).white_gain
+    assert gain != pytest.approx(1.0)
+    assert filtered.slip_var == pytest.approx(gain * 4e-6, rel=1e-12)
