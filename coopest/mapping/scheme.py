@@ -432,27 +432,16 @@ class MapScheme:
         mine = source >= 0
         mine[mine] = bits.has(store.holders[waiting[mine]] & ~store.forwarded[waiting[mine]],
                               source[mine])  # fmt: skip
-        own = self._first_per_slot(waiting[mine], source[mine], limit)
+        own_rows, own_slots = waiting[mine], source[mine]  # own entries: offered to their source
+        single = bits.sets(np.arange(len(own_rows)), own_slots, len(own_rows), store.width)
+        at, slot = bits.first_members(single, limit)  # each source's first ones by priority
+        own = (own_rows[at], slot)
         store.mark_forwarded(*own)
         offers = store.holders[waiting] & ~store.forwarded[waiting]
         at, slot = bits.first_members(offers, limit)  # each holder's first offers by priority
         row, slot = np.concatenate([own[0], waiting[at]]), np.concatenate([own[1], slot])
         store.mark_forwarded(row[len(own[0]) :], slot[len(own[0]) :])
         return row, slot
-
-    @staticmethod
-    def _first_per_slot(
-        row: np.ndarray, slot: np.ndarray, limit: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Of holdings (row, slot) in priority order, the first limit[slot] of each slot;
-        `limit` is reduced by what is taken."""
-        order = np.argsort(slot * len(slot) + np.arange(len(slot)))  # by slot, then priority
-        slot_sorted = slot[order]
-        starts = np.flatnonzero(np.diff(slot_sorted, prepend=-1))
-        place = np.arange(len(order)) - np.repeat(starts, np.diff(np.append(starts, len(order))))
-        taken = order[place < limit[slot_sorted]]
-        limit -= np.bincount(slot[taken], minlength=len(limit))
-        return row[taken], slot[taken]
 
     def forge(self, payload: Payload, liars: np.ndarray, theta: np.ndarray) -> None:
         """Liars' own entries leave forged, and each liar claims its current cell (module
