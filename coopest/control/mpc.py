@@ -752,7 +752,7 @@ def build_problem(c: MpcConstants, dt: float, slots: int | None = None):
         """The value one step earlier: x0's component i, then the predictions 1…H−1."""
         return cp.hstack([x0[i : i + 1], var[name][:-1]]) if h > 1 else x0[i : i + 1]
 
-    tan_beta, half_dt2 = np.tan(c.beta_max_rad), 0.5 * dt**2
+    tan_beta, half_dt2 = math.tan(c.beta_max_rad), 0.5 * dt**2
     dy, dvx, vy, ax, ay = (var[name] for name in ("dy", "dvx", "vy", "ax", "ay"))
     vx = dvx + v_ref
     constraints = [  # eq. 23 with the ½·u·Δt² term

@@ -67,6 +67,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from coopest.physics.numeric import c_exp2
+
 
 class Entries(NamedTuple):
     """A set of map entries as a struct of arrays, one element per entry."""
@@ -182,7 +184,7 @@ def pooled(
 
 def decay(t: float, last: np.ndarray, half_life_s: float) -> np.ndarray:
     """d_k = 2^(−(t − last_k)/half-life)."""
-    return np.exp2(-(t - np.asarray(last, dtype=float)) / half_life_s)
+    return c_exp2(-(t - np.asarray(last, dtype=float)) / half_life_s)
 
 
 def since_of_cells(e: Entries, needed: int = 2) -> tuple[np.ndarray, np.ndarray]:

@@ -627,7 +627,7 @@ class MapScheme:
         agrees = known & ~disagrees & ~self._apart(local, var_local, theta, sd**2)
         agrees &= np.isfinite(var_local) & (var_local > 0)
         # M and the local estimate hold different data (the open visit is in the local one)
-        precision = np.where(np.isfinite(theta_map), sd_map**-2.0, 0.0)
+        precision = np.where(np.isfinite(theta_map), 1.0 / sd_map**2, 0.0)
         both = precision + np.where(agrees, 1.0 / np.where(agrees, var_local, 1.0), 0.0)
         combined = (np.nan_to_num(theta_map) * precision + np.where(agrees, local, 0.0)
                     * (both - precision)) / np.where(agrees, both, 1.0)  # fmt: skip

@@ -56,6 +56,7 @@ from coopest.mapping.entries import (
     robust_cell,
     take,
 )
+from coopest.physics.numeric import c_exp2
 
 _MS = 1000.0  # visit start times enter the key in milliseconds
 _REBASE = 256.0  # half-lives after which t_ref moves (2^256 stays far from overflow)
@@ -683,11 +684,11 @@ class Store:
 
     def weight(self, last: np.ndarray) -> np.ndarray:
         """w = 2^((last − t_ref)/half-life) of entries whose last sample is at `last` [s]."""
-        return np.exp2((np.asarray(last, dtype=float) - self.t_ref) / self.half_life_s)
+        return c_exp2((np.asarray(last, dtype=float) - self.t_ref) / self.half_life_s)
 
     def decay_factor(self, t: float) -> float:
         """2^(−(t − t_ref)/half-life): the sums times this are Σ d_k·(A, ω, ωθ, ωθ²) at t."""
-        return float(np.exp2(-(t - self.t_ref) / self.half_life_s))
+        return float(c_exp2(-(t - self.t_ref) / self.half_life_s))
 
     def rebase(self, t: float) -> None:
         """Move t_ref to t once it is _REBASE half-lives behind (the sums stay exact up to

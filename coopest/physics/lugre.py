@@ -16,6 +16,7 @@ formulas tested here.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -146,5 +147,5 @@ def slip_at_friction_fraction(
         return 0.0
     if target <= p.mu_c:
         return float("inf")
-    s = -np.log((target - p.mu_c) / (p.mu_s - p.mu_c))
+    s = -math.log((target - p.mu_c) / (p.mu_s - p.mu_c))
     return float(p.v_s * s ** (1.0 / p.stribeck_exponent))

@@ -2,8 +2,8 @@
 
 The physics and estimation formulas are plain numpy on arrays, and numba compiles the same
 functions for scalars into the on-board kernel, whose loops over the vehicles must stay free
-of calls and branches for LLVM to vectorise them. Each helper is numpy in Python and has a
-scalar, branch-free, call-free implementation in compiled code (a numba overload):
+of calls and branches for LLVM to vectorise them. Each helper is elementwise numpy in Python
+and has a scalar, branch-free, call-free implementation in compiled code (a numba overload):
 
 - :func:`where` — ``np.where`` (numba's gives 0-d arrays on scalars; here a select);
 - :func:`clip` — ``np.clip`` (numba's scalar np.minimum/np.maximum branch on NaN);
@@ -18,6 +18,14 @@ scalar, branch-free, call-free implementation in compiled code (a numba overload
   (relative error below 2e-14 for 0 ≤ s ≤ 20, 1e-9 at s = 60, held at exp(−60) ≈ 1e-26
   beyond), x^a = exp(a·ln x) (so within [e^−60, e^60]; the tyre model needs far less).
 
+:func:`c_exp`, :func:`c_exp2`, :func:`c_log`, :func:`c_pow` and :func:`c_sin` are the C
+library's functions as compiled ufuncs, for numpy code whose results enter the tables (log,
+exp_neg and power use them in Python too). numpy picks its vectorised exp, exp2, power, sin …
+by CPU (on AVX-512 machines its own exp and Intel's SVML exp2, elsewhere the C library's), and
+they differ in the last bit, so a run would write other tables on another machine (found when
+the golden runs, written on an AVX-512 machine, failed on an AVX2 one). Compiled by numba, each
+element is a call of the C library's function on every CPU.
+
 :func:`jitable` marks a formula for the kernels; :func:`source_fingerprint` keys their cache.
 """
 
@@ -25,6 +33,7 @@ import hashlib
 import inspect
 import math
 
+import numba
 import numpy as np
 from llvmlite import ir
 from numba.core import types
@@ -68,18 +77,54 @@ def sqrt(x):
 
 
 def log(x):
-    """ln x for x > 0 (np.log)."""
-    return np.log(x)
+    """ln x for x > 0."""
+    return c_log(x)
 
 
 def exp_neg(s):
     """exp(−s) for s ≥ 0 (the compiled one is held at exp(−60) for s > 60)."""
-    return np.exp(-s)
+    return c_exp(-s)
 
 
 def power(x, a):
     """x^a for x ≥ 0."""
-    return np.power(x, a)
+    return c_pow(x, a)
+
+
+def _c_library(function):
+    """`function`, a scalar call of one of math's functions, as a ufunc compiled at its first
+    call (compiling at import would add 0.2 s to every process's start)."""
+    return numba.vectorize(cache=True)(function)
+
+
+@_c_library
+def c_exp(x):
+    """e^x, the same bits on every CPU (module docstring)."""
+    return math.exp(x)
+
+
+@_c_library
+def c_exp2(x):
+    """2^x, the same bits on every CPU (module docstring)."""
+    return math.exp2(x)
+
+
+@_c_library
+def c_log(x):
+    """ln x, the same bits on every CPU (module docstring)."""
+    return math.log(x)
+
+
+@_c_library
+def c_pow(x, a):
+    """x^a, the same bits on every CPU (module docstring)."""
+    return math.pow(x, a)
+
+
+@_c_library
+def c_sin(x):
+    """sin x, the same bits on every CPU (module docstring)."""
+    return math.sin(x)
 
 
 _INLINE = {"forceinline": True}

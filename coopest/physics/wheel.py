@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from coopest.physics.lugre import slip_at_friction_fraction, z_rate
-from coopest.physics.numeric import clip, jitable, where
+from coopest.physics.numeric import c_sin, clip, jitable, where
 
 if TYPE_CHECKING:
     from coopest.config import TyreConfig, WheelConfig
@@ -87,7 +87,7 @@ def pe_torque(t, wheel: WheelConfig) -> np.ndarray:
     torque = np.zeros_like(t)
     if wheel.pe_enabled:
         for amplitude, freq in zip(wheel.pe_amplitudes_nm, wheel.pe_frequencies_hz, strict=True):
-            torque += amplitude * np.sin(2.0 * np.pi * freq * t)
+            torque += amplitude * c_sin(2.0 * np.pi * freq * t)
     return torque
 
 

@@ -74,6 +74,33 @@ def test_both_traffic_sources_have_the_traffic_interface(source):
         assert list(got.parameters) == list(expected.parameters), (source, name)
 
 
+# numpy's functions that it computes with CPU-specific code (on AVX-512 machines its own exp and
+# log, Intel's SVML for the others; elsewhere the C library): their last bits differ by machine
+CPU_DEPENDENT = {
+    "exp", "exp2", "expm1", "log", "log2", "log10", "log1p", "power", "float_power", "cbrt",
+    "sin", "cos", "tan", "arcsin", "arccos", "arctan", "arctan2", "sinh", "cosh", "tanh",
+    "arcsinh", "arccosh", "arctanh",
+}  # fmt: skip
+
+
+def test_what_enters_the_tables_is_computed_alike_on_every_cpu():
+    """The tables of a run are the same on every machine (a sweep's points run wherever a worker
+    is): outside the report, coopest calls the C library's functions (math, or the compiled
+    ufuncs of physics/numeric.py), never numpy's CPU-dispatched ones (docs/results.md)."""
+    for path in PACKAGE.rglob("*.py"):
+        relative = path.relative_to(PACKAGE).as_posix()
+        if relative == "report.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if (
+                isinstance(node, ast.Attribute)
+                and node.attr in CPU_DEPENDENT
+                and isinstance(node.value, ast.Name)
+                and node.value.id == "np"
+            ):
+                raise AssertionError(f"{relative}:{node.lineno}: np.{node.attr}")
+
+
 def test_every_scheme_is_registered_with_the_whole_interface():
     members = [m for m in Scheme.__dict__ if not m.startswith("_")]
     for name, cls in SCHEMES.items():

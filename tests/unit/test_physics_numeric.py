@@ -147,3 +147,35 @@ def test_compiled_log_is_within_four_ulp_and_exp_neg_holds_beyond_60():
     assert np.all(error <= 4 * np.spacing(np.abs(ln))), (error / np.spacing(np.abs(ln))).max()
     beyond = np.array([60.0, 61.0, 100.0, 1e6])  # held at exp(−60) beyond 60 (module doc)
     np.testing.assert_allclose(compiled_log_and_exp_neg(beyond)[1], np.exp(-60.0), rtol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("ufunc", "scalar", "arity"),
+    [
+        (numeric.c_exp, math.exp, 1),
+        (numeric.c_exp2, math.exp2, 1),
+        (numeric.c_log, math.log, 1),
+        (numeric.c_sin, math.sin, 1),
+        (numeric.c_pow, math.pow, 2),
+    ],
+)
+def test_c_library_ufuncs_are_the_c_librarys_functions_bit_for_bit(ufunc, scalar, arity):
+    """The same bits as Python's math (the C library) on every element, whatever numpy would
+    pick on this CPU; a numpy function in their place fails here on AVX-512 machines."""
+    rng = np.random.default_rng(7)
+    args = [rng.uniform(0.0, 40.0, 20_000) * rng.choice([-1, 1], 20_000)]
+    if scalar in (math.log, math.pow):
+        args[0] = np.abs(args[0]) + 1e-300
+    if arity == 2:
+        args.append(rng.uniform(-3.0, 3.0, 20_000))
+    got = ufunc(*args)
+    assert got.dtype == np.float64
+    expected = np.array([scalar(*values) for values in zip(*args, strict=True)])
+    assert np.array_equal(got.view(np.int64), expected.view(np.int64))
+
+
+def test_the_numpy_helpers_use_the_c_library():
+    x = np.random.default_rng(8).uniform(0.01, 50.0, 1000)
+    assert np.array_equal(numeric.log(x), [math.log(v) for v in x])
+    assert np.array_equal(numeric.exp_neg(x), [math.exp(-v) for v in x])
+    assert np.array_equal(numeric.power(x, 0.7), [math.pow(v, 0.7) for v in x])
