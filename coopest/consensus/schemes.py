@@ -161,7 +161,7 @@ class ConsensusConstants(NamedTuple):
     window_hz: float  # f_PI, the paper scheme's LSPI window rate [Hz]
     information: bool  # diffusion: combine the information pair (else θ̂ itself)
     model_sd: float  # ε, relative model error of an estimate (model.md §11)
-    resilient_f: int = 0  # F of W-MSR: values left out above and below one's own (model.md §15)
+    resilient_f: int  # F of W-MSR: values left out above and below one's own (model.md §15)
 
     @classmethod
     def of(cls, exp: Experiment) -> ConsensusConstants:
@@ -446,12 +446,12 @@ class _Mixing:
     self_weight: np.ndarray
     edge_weight: np.ndarray
 
-    @staticmethod
-    def of(w: sp.csr_matrix, graph: sp.csr_matrix) -> _Mixing:
+    @classmethod
+    def of(cls, w: sp.csr_matrix, graph: sp.csr_matrix) -> _Mixing:
         n = w.shape[0]
         rows = np.repeat(np.arange(n), np.diff(w.indptr))
         diag = w.indices == rows
-        return _Mixing(
+        return cls(
             weights=w,
             graph_indptr=graph.indptr.copy(),
             graph_indices=graph.indices.copy(),

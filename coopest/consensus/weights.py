@@ -117,9 +117,10 @@ def _canonical_adjacency(adjacency: sp.spmatrix | np.ndarray) -> sp.csr_matrix:
     if not a.has_canonical_format:
         a = a.copy()
         a.sum_duplicates()
-    if np.any(a.data == 0):
+    if np.any(a.data != 1.0):  # the pattern is the edge set: no stored zeros, a link counts once
         a = a.copy()
         a.eliminate_zeros()
+        a.data[:] = 1.0
     if np.any(a.diagonal() != 0):
         raise ValueError("adjacency has self-loops")
     t = a.T.tocsr()

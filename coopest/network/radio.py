@@ -33,6 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from coopest.network.graph import directed_links, fixed_topology, range_graph
+from coopest.physics.numeric import c_exp
 
 if TYPE_CHECKING:
     from coopest.config import NetworkConfig
@@ -52,7 +53,7 @@ def delivery_probability(distance: np.ndarray, radius: float, m: int) -> np.ndar
     for k in range(1, m):
         term = term * mu / k
         total = total + term
-    return np.exp(-mu) * total
+    return c_exp(-mu) * total
 
 
 class RadioConstants(NamedTuple):
@@ -121,8 +122,8 @@ class Links:
     distance: np.ndarray
     delivered: np.ndarray
     received: Reception
-    late: int = 0
-    expired: int = 0
+    late: int
+    expired: int
 
     @property
     def stats(self) -> dict[str, int]:

@@ -1,6 +1,8 @@
 """Consensus weight designs and convergence conditions (model.md §7, paper eqs. 5–7, 18;
 Xiao & Boyd 2004)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -200,6 +202,74 @@ def test_disconnected_graph_and_isolated_vehicles():
         assert convergence(w).converges
     empty = weight_matrix(sp.csr_matrix((0, 0)), "metropolis")
     assert empty.shape == (0, 0)
+    none = convergence(empty)
+    assert (none.column_sum_error, none.row_sum_error, none.rho) == (0.0, 0.0, 0.0)
+
+
+def test_a_lone_vehicle_before_the_others_leaves_their_components_designed():
+    """Components are designed one by one in the order of their first vehicle: a vehicle on
+    its own (W = 1 for it) must not end the design of those after it."""
+    adjacency = edge_list_graph(5, [(1, 2), (2, 3), (3, 4)])  # vehicle 0 alone, then a path
+    path = path_graph(4)
+    for scheme in WEIGHT_DESIGNS:
+        w = weight_matrix(adjacency, scheme, 0.4)
+        assert w[0, 0] == 1.0 and w[0].nnz == 1
+        np.testing.assert_allclose(
+            w[1:, 1:].toarray(), weight_matrix(path, scheme, 0.4).toarray(), atol=1e-7
+        )
+
+
+def test_convergence_of_a_w_that_is_not_symmetric():
+    """Eqs. 5–7 for W = 0.4·11ᵀ/3 + 0.6·I + e·(P − Pᵀ), P the cyclic shift of three, e = 0.06:
+    doubly stochastic, not symmetric but close to it entry by entry, ρ(W − 11ᵀ/3) =
+    |0.6 ± i·e·√3| = √0.3708 (its symmetric part would give 0.6); and a row-stochastic W that
+    is not column-stochastic."""
+    shift = np.roll(np.eye(3), 1, axis=1)
+    w = 0.4 / 3 + 0.6 * np.eye(3) + 0.06 * (shift - shift.T)
+    turning = convergence(sp.csr_matrix(w))
+    assert turning.column_sum_error < 1e-15 and turning.row_sum_error < 1e-15
+    assert turning.rho == pytest.approx(np.sqrt(0.3708), abs=1e-12) and turning.converges
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        turning.rho = 0.0
+    rows_only = convergence(sp.csr_matrix(np.array([[1.0, 0.0], [0.5, 0.5]])))
+    assert (rows_only.row_sum_error, rows_only.column_sum_error) == (0.0, 0.5)
+    assert not rows_only.converges
+
+
+def test_duplicate_entries_of_the_adjacency_are_one_link():
+    """A CSR adjacency may store a link twice (not canonical): it is one link."""
+    path = path_graph(3)
+    twice = sp.csr_matrix(
+        (np.ones(6), np.array([1, 1, 0, 2, 1, 1]), np.array([0, 2, 4, 6])), shape=(3, 3)
+    )  # row 0 holds 0 → 1 twice, row 2 holds 2 → 1 twice
+    assert not twice.has_canonical_format
+    for adjacency in (twice, 2.0 * path):  # nor do the stored values weigh a link
+        for scheme in WEIGHT_DESIGNS:
+            np.testing.assert_allclose(
+                weight_matrix(adjacency, scheme, 0.4).toarray(),
+                weight_matrix(path, scheme, 0.4).toarray(),
+                atol=1e-7,
+            )
+
+
+def test_stored_zeros_of_the_adjacency_are_not_links():
+    """A sparse adjacency may store explicit zeros: they are not edges."""
+    path = path_graph(3)
+    coo = path.tocoo()
+    rows = np.concatenate([coo.row, [0, 2]])
+    cols = np.concatenate([coo.col, [2, 0]])
+    data = np.concatenate([coo.data, [0.0, 0.0]])
+    with_zeros = sp.csr_matrix((data, (rows, cols)), shape=(3, 3))
+    assert with_zeros.nnz == 6
+    only_zeros = sp.csr_matrix((np.zeros(2), ([0, 1], [1, 0])), shape=(2, 2))
+    assert only_zeros.nnz == 2
+    np.testing.assert_array_equal(weight_matrix(only_zeros, "metropolis").toarray(), np.eye(2))
+    for scheme in WEIGHT_DESIGNS:
+        np.testing.assert_allclose(
+            weight_matrix(with_zeros, scheme, 0.4).toarray(),
+            weight_matrix(path, scheme, 0.4).toarray(),
+            atol=1e-7,
+        )
 
 
 def test_weight_matrix_refuses_bad_adjacency_and_unknown_designs():
@@ -207,8 +277,14 @@ def test_weight_matrix_refuses_bad_adjacency_and_unknown_designs():
         weight_matrix(sp.csr_matrix(np.array([[0, 1], [0, 0]])), "metropolis")
     with pytest.raises(ValueError, match="self-loops"):
         weight_matrix(sp.csr_matrix(np.eye(2)), "metropolis")
-    with pytest.raises(ValueError, match="alpha"):
-        weight_matrix(path_graph(3), "constant")
+    cycle = sp.csr_matrix(np.roll(np.eye(3), 1, axis=1))  # 0 → 1 → 2 → 0: one link a row
+    with pytest.raises(ValueError, match="symmetric"):
+        weight_matrix(cycle, "metropolis")
+    with pytest.raises(ValueError, match="square"):
+        weight_matrix(sp.csr_matrix(np.zeros((2, 3))), "metropolis")
+    for alpha in (None, 0.0, -0.5):
+        with pytest.raises(ValueError, match="alpha"):
+            weight_matrix(path_graph(3), "constant", alpha)
     with pytest.raises(ValueError, match="unknown"):
         weight_matrix(path_graph(3), "push_sum")
 

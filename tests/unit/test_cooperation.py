@@ -1,11 +1,15 @@
 """Cooperation schemes (model.md §7) with synthetic per-vehicle estimates: no plant needed."""
 
+import dataclasses
+import math
+
 import numpy as np
 import pytest
 
 from coopest import config
 from coopest.checks import load_experiment
 from coopest.consensus import weight_matrix
+from coopest.consensus.inputs import segment_ids
 from coopest.consensus.schemes import (
     SCHEMES,
     DiffusionRows,
@@ -65,6 +69,8 @@ def test_every_registered_scheme_has_the_interface():
         rows = scheme.new_rows(3)
         assert all(len(column) == 3 for column in rows)
         np.testing.assert_array_equal(scheme.estimate(rows), scheme.estimate(rows)[0])
+        # only the map needs the routes ahead (the loop computes them for it alone)
+        assert scheme.looks_ahead == (name == "map"), name
 
 
 def line(n, gap=20.0):
@@ -144,6 +150,25 @@ def test_same_segment_keeps_two_segments_apart():
             assert result.components == 2
         else:
             np.testing.assert_allclose(state.theta, theta.mean())
+
+
+def test_a_vehicle_restarts_its_bank_when_it_enters_another_segment_and_only_then():
+    """Same-segment diffusion (model.md §11): entering another segment, the bank restarts
+    from its estimate with P0; staying, or placed for the first time (segment −1), it keeps
+    its data."""
+    coop, radio = setup(**{"consensus.link_filter": "same_segment"})
+    state = fleet([1.0, 2.0, 3.0, 4.0], [0.5, 0.5, 0.5, 0.5])
+    now = segment_ids(everywhere(4, [4, 4, 9, 1]), coop.k.segment_length_m)
+    was = segment_ids(everywhere(4, [4, 4, 4, 0]), coop.k.segment_length_m)
+    state.segment[...] = [-1, *was[1:]]  # new; stays on edge 4; from 4 to 9; from 0 (id 0) to 1
+    assert was[3] == 0
+    positions = line(4, gap=400.0)  # out of range of each other
+    one_round(coop, radio, 0, state, positions, np.random.default_rng(0), segments=[4, 4, 9, 1])
+    p0 = coop.k.p0
+    np.testing.assert_array_equal(state.segment, now)
+    np.testing.assert_array_equal(state.omega_prior, [0.0, 0.0, 1.0 / p0, 1.0 / p0])
+    np.testing.assert_array_equal(state.p, [0.5, 0.5, p0, p0])
+    np.testing.assert_array_equal(state.theta_prior[2:], [3.0, 4.0])
 
 
 def test_a_link_is_used_only_when_it_delivered_both_ways():
@@ -242,6 +267,8 @@ def test_paper_scheme_window_timing():
     np.testing.assert_allclose(coop.estimate(state), x)  # the consensus value of the window
     np.testing.assert_allclose(state.theta_lspi, x)  # LSPI restarts from it
     np.testing.assert_array_equal(state.p_lspi, 123.0)  # with P0
+    np.testing.assert_allclose(state.prior_lspi, x)  # its prior: θ_p = x, ω_p = 1/P0
+    np.testing.assert_array_equal(state.prior_weight_lspi, 1.0 / 123.0)
     np.testing.assert_array_equal(state.consensus, lspi_at_boundary)
     np.testing.assert_array_equal(payload["theta"], lspi_at_boundary)  # x is what is sent
     links = radio.exchange(0.5, np.arange(n), positions, rng, payload=payload)
@@ -254,9 +281,23 @@ def test_paper_rows_start_at_the_prior():
     coop, _ = setup(**{"consensus.scheme": "paper", "estimator.mu0": 0.75})
     rows = coop.new_rows(2)
     assert isinstance(rows, PaperRows)
-    for column in (rows.theta_lspi, rows.consensus, rows.window_estimate):
+    for column in (rows.theta_lspi, rows.prior_lspi, rows.consensus, rows.window_estimate):
         np.testing.assert_allclose(column, 0.9 / 0.75)
+    p0 = coop.k.p0
+    np.testing.assert_array_equal(rows.p_lspi, [p0, p0])
+    np.testing.assert_array_equal(rows.prior_weight_lspi, [1.0 / p0, 1.0 / p0])  # ω_p = 1/P0
     np.testing.assert_allclose(coop.adapted_bank(rows).theta, 0.9 / 0.75)
+
+
+def test_diffusion_rows_start_at_the_prior_on_no_segment():
+    coop, _ = setup(**{"estimator.mu0": 0.75, "estimator.p0": 50.0})
+    rows = coop.new_rows(2)
+    assert isinstance(rows, DiffusionRows)
+    for column in (rows.theta, rows.theta_prior):
+        np.testing.assert_allclose(column, 0.9 / 0.75)
+    np.testing.assert_array_equal(rows.p, [50.0, 50.0])
+    np.testing.assert_array_equal(rows.omega_prior, [1 / 50.0, 1 / 50.0])
+    np.testing.assert_array_equal(rows.segment, [-1, -1])  # −1: before the first round
 
 
 def test_paper_windows_need_a_beacon_round():
@@ -280,13 +321,38 @@ def test_disagreement_is_the_largest_deviation_from_a_component_mean():
     assert disagreement(np.empty(0), np.empty(0, dtype=int)) == 0.0
 
 
+@pytest.mark.parametrize("scheme", ["diffusion", "paper"])
+def test_a_beacon_is_a_header_and_eight_bytes_per_number(scheme):
+    """model.md §6: 16 bytes of header and one 8-byte number per payload field."""
+    coop, _ = setup(**{"consensus.scheme": scheme})
+    payload = coop.beacon(0.0, coop.new_rows(3))
+    assert len(payload) == 1  # θ̂ (diffusion, plain) or the window's x (paper)
+    np.testing.assert_array_equal(coop.message_bytes(payload), [24, 24, 24])
+    info, _ = setup(**{"consensus.weighting": "information"})
+    pair = info.beacon(0.0, info.new_rows(2))  # the information pair (Ω, q)
+    np.testing.assert_array_equal(info.message_bytes(pair), [32, 32])
+    assert len(coop.message_bytes({})) == 0
+
+
+def test_a_round_without_vehicles_has_empty_statistics():
+    coop, radio = setup()
+    stats = one_round(coop, radio, 0, fleet([], []), np.empty((0, 2)), None).stats
+    assert stats["vehicles"] == stats["used_links"] == stats["min_degree"] == 0
+    assert math.isnan(stats["mean_degree"]) and math.isnan(stats["min_self_weight"])
+
+
 def test_round_statistics_describe_the_used_graph():
     coop, radio = setup(**{"network.range_m": 50.0})
     positions = np.array([[0.0, 0.0], [30.0, 0.0], [60.0, 0.0], [500.0, 0.0]])
     state = fleet([1.0, 2.0, 3.0, 4.0], np.ones(4))
     result = one_round(coop, radio, 0, state, positions, np.random.default_rng(0))
     stats = result.stats
+    with pytest.raises(dataclasses.FrozenInstanceError):  # a round's result is read-only
+        result.t = 1.0
     assert stats["vehicles"] == 4 and stats["links_in_range"] == 4 and stats["dropped"] == 0
     assert stats["components"] == connected_components(result.weights)[0] == 2
     assert stats["min_degree"] == 0 and stats["mean_degree"] == pytest.approx(1.0)
     np.testing.assert_array_equal(result.degree, [1, 2, 1, 0])
+    assert stats["used_links"] == 2 and isinstance(stats["used_links"], int)  # 0 – 1 – 2
+    assert stats["min_self_weight"] == pytest.approx(result.weights.diagonal().min())
+    assert stats["min_self_weight"] == pytest.approx(1.0 / 3.0)  # Metropolis: 1 − 2·(1/3)

@@ -1,13 +1,15 @@
 """DSRC radio (model.md §6): Nakagami reception probability, delivery statistics, latency,
 maximum message age and the message store keyed by stable uids."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.special import gammaincc
 
 from coopest.config import NetworkConfig
 from coopest.network.graph import complete_graph, path_graph, ring_lattice
-from coopest.network.radio import Radio, delivery_probability
+from coopest.network.radio import Radio, RadioConstants, delivery_probability
 
 PERIOD = 0.1  # s, the default beacon round
 
@@ -130,6 +132,24 @@ def test_latency_within_the_round_period_arrives_in_the_same_round():
         np.testing.assert_allclose(links.received.stamp, k * PERIOD)
 
 
+def test_a_latency_of_exactly_one_period_arrives_in_the_same_round():
+    net = NetworkConfig(radio="ideal", latency_ms=(100.0, 100.0))
+    for k, links in enumerate(run_rounds(net, 4, np.array([[0.0, 0.0], [50.0, 0.0]]))):
+        assert links.late == 0 and len(links.received) == 2
+        np.testing.assert_allclose(links.received.stamp, k * PERIOD)
+
+
+def test_the_deliveries_are_the_generators_next_uniforms_and_a_fixed_latency_draws_nothing():
+    """Each round draws one uniform per candidate link, in link order, and delivers where it
+    is below P(d); a latency interval then draws too, a fixed latency does not."""
+    positions = np.random.default_rng(4).uniform(0, 400, (12, 2))
+    net = NetworkConfig(range_m=300.0, nakagami_m=3, latency_ms=(50.0, 50.0))
+    rng = np.random.default_rng(2)
+    for links in run_rounds(net, 4, positions, seed=2):
+        p = delivery_probability(links.distance, 300.0, 3)
+        np.testing.assert_array_equal(links.delivered, rng.random(len(p)) < p)
+
+
 def test_messages_older_than_max_age_are_discarded():
     positions = np.array([[0.0, 0.0], [50.0, 0.0]])
     # 250 ms: sent at t, arrives in the round at t + 0.2 (age 0.2 ≤ 0.25): used
@@ -186,21 +206,58 @@ def test_outcome_does_not_depend_on_the_row_order():
         assert la.stats == lb.stats
 
 
-def test_messages_of_departed_vehicles_are_dropped_and_rows_may_move():
+def test_what_arrives_is_sorted_by_receiver_row_whatever_the_uid_order():
+    links = Radio.of(NetworkConfig(radio="ideal")).exchange(
+        0.0, np.array([1, 0]), np.zeros((2, 2)), np.random.default_rng(0),
+        payload={"theta": np.array([10.0, 20.0])},
+    )  # fmt: skip
+    got = links.received
+    assert (got.dst.tolist(), got.src.tolist()) == ([0, 1], [1, 0])
+    np.testing.assert_array_equal(got.values["theta"], [20.0, 10.0])
+    with pytest.raises(dataclasses.FrozenInstanceError):  # a round's outcome is read-only
+        links.n = 3
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        got.src = got.dst
+
+
+@pytest.mark.parametrize(("uids", "stay"), [([0, 1, 2], [1, 2]), ([4, 7, 9], [0, 1])])
+def test_messages_of_departed_vehicles_are_dropped_and_rows_may_move(uids, stay):
+    """The smallest uid leaves (the others move up a row), or the largest: a round's uid → row
+    table ends at the largest uid present, so larger uids read as absent, never as another
+    vehicle's. What was sent at t = 0 arrives now, between the two that stayed only."""
     net = NetworkConfig(radio="ideal", latency_ms=(150.0, 150.0), max_age_s=0.3)
     radio = Radio.of(net)
     rng = np.random.default_rng(0)
+    uids = np.array(uids)
     positions = np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 0.0]])
-    radio.exchange(
-        0.0, np.array([0, 1, 2]), positions, rng, payload={"theta": np.array([0.0, 1, 2])}
-    )
-    # vehicle 0 leaves: vehicles 1 and 2 move up one row; messages sent at t = 0 arrive now
+    theta = uids.astype(float)
+    radio.exchange(0.0, uids, positions, rng, payload={"theta": theta})
     links = radio.exchange(
-        PERIOD, np.array([1, 2]), positions[1:], rng, payload={"theta": np.array([9.0, 9.0])}
+        PERIOD, uids[stay], positions[stay], rng, payload={"theta": np.array([99.0, 99.0])}
     )
     got = links.received
     assert list(zip(got.src.tolist(), got.dst.tolist(), strict=True)) == [(1, 0), (0, 1)]
-    np.testing.assert_array_equal(got.values["theta"], [2.0, 1.0])
+    np.testing.assert_array_equal(got.values["theta"], theta[stay][::-1])
+
+
+def test_the_latency_is_read_in_milliseconds_and_must_be_an_interval_from_zero():
+    radio = RadioConstants.of(NetworkConfig(latency_ms=(20.0, 150.0), beacon_hz=10.0))
+    assert radio.latency_s == (0.02, 0.15) and radio.period_s == 0.1
+    for bad in ((-0.5, 10.0), (30.0, 20.0)):
+        with pytest.raises(ValueError, match="latency"):
+            RadioConstants.of(NetworkConfig(latency_ms=bad))
+
+
+def test_a_message_exactly_max_age_old_is_used_and_one_round_older_is_not():
+    """Sent at t, 250 ms latency: it arrives in the round at t + 0.2, when it is max_age =
+    0.2 s old (the float times t + 0.2 − t are within a nanosecond of 0.2): still used."""
+    positions = np.array([[0.0, 0.0], [50.0, 0.0]])
+    net = NetworkConfig(radio="ideal", latency_ms=(250.0, 250.0), max_age_s=0.2)
+    rounds = run_rounds(net, 6, positions)
+    assert [len(r.received) for r in rounds] == [0, 0, 2, 2, 2, 2]
+    assert all(r.expired == 0 for r in rounds)
+    net = NetworkConfig(radio="ideal", latency_ms=(250.0, 250.0), max_age_s=0.199)
+    assert all(len(r.received) == 0 for r in run_rounds(net, 6, positions))
 
 
 def test_fixed_topology_ignores_the_range_with_the_ideal_radio():
@@ -213,6 +270,18 @@ def test_fixed_topology_ignores_the_range_with_the_ideal_radio():
     )
     assert links.delivered.all()
     np.testing.assert_allclose(np.sort(links.distance)[:10], 1000.0)
+
+
+def test_a_fixed_topology_follows_the_number_of_vehicles():
+    net = NetworkConfig(topology="ring", degree=2, radio="ideal")
+    radio = Radio.of(net)
+    rng = np.random.default_rng(0)
+    for n in (6, 6, 5, 7):
+        links = radio.exchange(0.0, np.arange(n), np.zeros((n, 2)), rng)
+        ring = ring_lattice(n, 2).tocoo()
+        assert set(zip(links.src.tolist(), links.dst.tolist(), strict=True)) == set(
+            zip(ring.col.tolist(), ring.row.tolist(), strict=True)
+        )
 
 
 def test_fixed_topology_is_over_the_vehicles_in_uid_order():
@@ -234,11 +303,24 @@ def test_an_explicit_adjacency_overrides_the_topology():
     assert len(links.received) == 12
 
 
-def test_uids_must_be_distinct():
+@pytest.mark.parametrize("uids", [[1, 1], [-1, 3], [5, -2], [3, 2**32], [1, 2, 2**32]])
+def test_uids_must_be_distinct_and_in_0_to_2_32(uids):
     with pytest.raises(ValueError, match="uids"):
         Radio.of(NetworkConfig()).exchange(
-            0.0, np.array([1, 1]), np.zeros((2, 2)), np.random.default_rng(0)
+            0.0, np.array(uids), np.zeros((len(uids), 2)), np.random.default_rng(0)
         )
+
+
+def test_messages_in_flight_when_every_vehicle_has_left_reach_nobody():
+    net = NetworkConfig(radio="ideal", latency_ms=(150.0, 150.0), max_age_s=0.3)
+    radio = Radio.of(net)
+    rng = np.random.default_rng(0)
+    radio.exchange(0.0, np.arange(2), np.zeros((2, 2)), rng, payload={"theta": np.ones(2)})
+    empty = radio.exchange(
+        PERIOD, np.empty(0, dtype=np.int64), np.empty((0, 2)), rng, payload={"theta": np.empty(0)}
+    )
+    got = empty.received
+    assert len(got) == 0 and len(got.stamp) == 0 and len(got.values["theta"]) == 0
 
 
 def test_no_vehicles_is_an_empty_round():

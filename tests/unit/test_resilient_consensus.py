@@ -3,6 +3,8 @@ per-vehicle enumeration of its definition; with F liars on a (2F + 1)-robust gra
 values stay within their range and agree (LeBlanc et al. 2013), without it the liars win; in
 the loop, liars cannot move honest vehicles under `paper` and `diffusion`."""
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -47,9 +49,57 @@ def test_kept_edges_are_the_per_vehicle_definition(seed, f):
     )
 
 
+@pytest.mark.parametrize("f", [-1, -3])
+def test_a_negative_f_is_refused(f):
+    with pytest.raises(ValueError, match="W-MSR"):
+        kept_edges(np.array([0, 1, 2]), np.zeros(2), np.array([1.0, -1.0]), f)
+
+
 def complete_mixing(n: int) -> _Mixing:
     graph = sp.csr_matrix(np.ones((n, n)) - np.eye(n))
     return _Mixing.of(weight_matrix(graph, "metropolis", None), graph)
+
+
+@pytest.mark.parametrize("f", [1, 2])
+def test_w_msr_on_information_pairs_is_the_per_vehicle_definition(f):
+    """Information-weighted diffusion with W-MSR (model.md §15): per iteration each receiver
+    ranks the θ = q/Ω its neighbours hold (none where Ω = 0: never left out) against its own
+    θ̂ (first the estimate given, then its combined q/Ω), leaves out both numbers of each pair
+    dropped, and keeps their weight on its own pair."""
+    rng = np.random.default_rng(10 + f)
+    n = 8
+    adjacency = np.triu(rng.random((n, n)) < 0.7, 1)
+    adjacency = adjacency | adjacency.T
+    graph = sp.csr_matrix(adjacency.astype(float))
+    mixing = _Mixing.of(weight_matrix(graph, "metropolis", None), graph)
+    with pytest.raises(dataclasses.FrozenInstanceError):  # one round's W, read-only
+        mixing.weights = None
+    w = mixing.weights.toarray()
+    omega = rng.uniform(0.5, 2.0, n)
+    q = omega * rng.uniform(1.0, 3.0, n)
+    held_omega, held_q = omega[mixing.graph_indices], q[mixing.graph_indices]
+    held_omega[:3] = 0.0  # links that hold no information yet
+    theta = rng.uniform(1.0, 3.0, n)  # the own estimates: not the q/Ω of the pairs
+    got = mixing.apply_pairs(omega, q, held_omega, held_q, 2, f, theta)
+
+    own, pair, held = theta, np.array([omega, q]), np.array([held_omega, held_q])
+    for _ in range(2):
+        sent = np.full(len(held[0]), np.nan)
+        sent[held[0] > 0] = held[1][held[0] > 0] / held[0][held[0] > 0]
+        kept = brute_force_kept(adjacency, own, sent, f)
+        new, e = np.zeros_like(pair), 0
+        for i in range(n):
+            self_weight = w[i, i]
+            for j in np.flatnonzero(adjacency[i]):
+                if kept[e]:
+                    new[:, i] += w[i, j] * held[:, e]
+                else:
+                    self_weight += w[i, j]
+                e += 1
+            new[:, i] += self_weight * pair[:, i]
+        pair, held = new, new[:, mixing.graph_indices]
+        own = np.where(pair[0] > 0, pair[1] / pair[0], own)
+    np.testing.assert_allclose(got, pair, rtol=1e-12)
 
 
 @pytest.mark.parametrize("f", [1, 2])
