@@ -25,7 +25,9 @@ Run: ``.venv/bin/python benchmarks/bench_map.py [--vehicles 1000]``.
 Measured (quiet 2-core machine; 60 s warm-up, 20 s measured; full beacons of 24, ≈ 52 links
 received per vehicle, beacon 976 B; docs/model.md §12): at 1000 vehicles map_ms_p50 ≈ 16.3 ms
 with 1 % of dry steps informative (beacon ≈ 6, round ≈ 9.5, adapt ≈ 0.8; 24.2 ms before the
-merge kernel's helpers worked by words and the beacon choice was compiled), 1.8 ms at 100;
+merge kernel's helpers worked by words and the beacon choice was compiled; the beacon part
+≈ 0.75× again, median ratio of four alternating pairs on 25 December, once the waiting rows'
+offers were gathered in one compiled pass, bits.missing), 1.8 ms at 100;
 radio ≈ 5 ms at 1000. `--trim 2`: +7–14 % at 1000 (model.md §15). Memory over one simulated
 hour at 200 vehicles (5 %): 4 600–4 700 entries and ≈ 75 kB per vehicle from 300 s to 3600 s
 (max_entries binds).

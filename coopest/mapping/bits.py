@@ -3,7 +3,10 @@ s mod 64 of word s // 64. One OR combines 64 holders at once, which is what make
 thousand vehicles affordable (a beacon's entries reach all of its receivers in a few words).
 
 The numpy functions work on many sets at once; `lowest` and `position` are for the compiled
-kernels (`first_members` here, coopest.mapping.store), which walk the members of a set."""
+kernels (`first_members` here, coopest.mapping.store), which walk the members of a set;
+`missing` and `remove` are compiled because the beacon applies them to every waiting row each
+step, where numpy's gathered copies cost more than the work (a plain numpy expression in each
+docstring, which the tests compare them with)."""
 
 from __future__ import annotations
 
@@ -90,6 +93,36 @@ def lowest(word: np.uint64) -> np.uint64:
 def position(low: np.uint64) -> int:
     """The position 0 … 63 of a word's only set bit."""
     return _POSITION_OF[(low * _DE_BRUIJN) >> _SHIFT]
+
+
+@numba.njit(cache=True)
+def missing(
+    words: np.ndarray, minus: np.ndarray, rows: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Of `rows`, those whose set words[row] without the members of minus[row] is not empty,
+    and those sets ((kept, width)): ``s = words[rows] & ~minus[rows]``, kept where
+    ``s.any(axis=1)``, in one pass without the gathered copies."""
+    width = words.shape[1]
+    kept, out = np.empty(len(rows), dtype=np.int64), np.empty((len(rows), width), dtype=np.uint64)
+    n = 0
+    for row in rows:
+        members = np.uint64(0)
+        for w in range(width):
+            out[n, w] = words[row, w] & ~minus[row, w]
+            members |= out[n, w]
+        if members != 0:
+            kept[n] = row
+            n += 1
+    return kept[:n], out[:n]
+
+
+@numba.njit(cache=True)
+def remove(words: np.ndarray, rows: np.ndarray, mask: np.ndarray) -> None:
+    """Take the members of `mask` ((width,)) out of the sets in rows `rows`, in place
+    (``words[rows] &= ~mask``; repeats allowed)."""
+    for row in rows:
+        for w in range(words.shape[1]):
+            words[row, w] &= ~mask[w]
 
 
 @numba.njit(cache=True)

@@ -423,21 +423,20 @@ class MapScheme:
         forward_window_s and has not forwarded: its own entries first, then by increasing μ̂
         (to 0.01, then in row order)."""
         store = self.store
-        waiting = store.offered(t, self.k.forward_window_s)
-        e = take(store.entries, waiting)
-        mu = self.k.mu_s / np.clip(e.b / e.a, self.k.theta_min, self.k.theta_max)
-        bins = np.rint(mu * 100).astype(np.int16)
-        waiting = waiting[np.argsort(bins, kind="stable")]
-        source = self._slots_of(store.entries.source[waiting])
+        waiting, offers = store.offered(t, self.k.forward_window_s)
+        theta = store.column_of("b")[waiting] / store.column_of("a")[waiting]
+        mu = self.k.mu_s / np.clip(theta, self.k.theta_min, self.k.theta_max)
+        order = np.argsort(np.rint(mu * 100).astype(np.int16), kind="stable")
+        waiting, offers = waiting[order], offers[order]
+        source = self._slots_of(store.column_of("source")[waiting])
         mine = source >= 0
-        mine[mine] = bits.has(store.holders[waiting[mine]] & ~store.forwarded[waiting[mine]],
-                              source[mine])  # fmt: skip
-        own_rows, own_slots = waiting[mine], source[mine]  # own entries: offered to their source
-        single = bits.sets(np.arange(len(own_rows)), own_slots, len(own_rows), store.width)
+        mine[mine] = bits.has(offers[mine], source[mine])
+        own_at = np.flatnonzero(mine)  # own entries: offered to their source
+        single = bits.sets(np.arange(len(own_at)), source[own_at], len(own_at), store.width)
         at, slot = bits.first_members(single, limit)  # each source's first ones by priority
-        own = (own_rows[at], slot)
+        own = (waiting[own_at[at]], slot)
         store.mark_forwarded(*own)
-        offers = store.holders[waiting] & ~store.forwarded[waiting]
+        offers[own_at[at], slot // bits.WORD] &= ~bits.bit(slot)  # one own entry per row
         at, slot = bits.first_members(offers, limit)  # each holder's first offers by priority
         row, slot = np.concatenate([own[0], waiting[at]]), np.concatenate([own[1], slot])
         store.mark_forwarded(row[len(own[0]) :], slot[len(own[0]) :])

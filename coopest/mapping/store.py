@@ -875,18 +875,20 @@ class Store:
         rows = order[newest] if len(order) else order
         return take(e, rows), rows
 
-    def offered(self, t: float, window_s: float) -> np.ndarray:
-        """Rows gained within window_s before t that someone has not forwarded; rows gained
-        earlier are no longer offered (their holders count them as forwarded)."""
+    def offered(self, t: float, window_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Rows gained within window_s before t that someone has not forwarded, and for each
+        the set of those holders ((rows, width) bitsets); rows gained earlier are no longer
+        offered (their holders count them as forwarded)."""
         r = self._rows
         rows = np.flatnonzero(r["waiting"][: self.size])
         stale = rows[r["gained_at"][rows] < t - window_s - 1e-9]
         r["forwarded"][stale] |= r["holders"][stale]
         r["waiting"][stale] = False
         rows = rows[r["gained_at"][rows] >= t - window_s - 1e-9]
-        open_ = (r["holders"][rows] & ~r["forwarded"][rows]).any(axis=1)
-        r["waiting"][rows[~open_]] = False
-        return rows[open_]
+        r["waiting"][rows] = False
+        rows, offers = bits.missing(r["holders"], r["forwarded"], rows)
+        r["waiting"][rows] = True
+        return rows, offers
 
     def mark_forwarded(self, rows: np.ndarray, slots: np.ndarray) -> None:
         bits.set_bits(self._rows["forwarded"], rows, slots)
@@ -895,6 +897,8 @@ class Store:
         """The holders `slots` will forward the versions `rows` again (store-carry-forward)."""
         if len(rows) and len(slots):
             r = self._rows
-            r["forwarded"][rows] &= ~bits.mask_of(slots, self.width)
+            bits.remove(
+                r["forwarded"], np.asarray(rows, dtype=np.int64), bits.mask_of(slots, self.width)
+            )
             r["waiting"][rows] = True
             r["gained_at"][rows] = t

@@ -292,3 +292,26 @@ def test_each_slot_takes_its_first_memberships_up_to_its_limit(rows, limits):
     at, slot = bits.first_members(words, limit)
     assert list(zip(at.tolist(), slot.tolist(), strict=True)) == expected
     assert np.array_equal(limit, left)
+
+
+@settings(max_examples=60)
+@given(
+    st.lists(st.tuples(st.integers(0, 2**64 - 1), st.integers(0, 2**64 - 1)), min_size=1),
+    st.lists(st.integers(0, 2**64 - 1), min_size=2, max_size=2),
+    st.data(),
+)
+def test_the_compiled_set_operations_are_their_numpy_expressions(rows, mask, data):
+    """bits.missing and bits.remove (the beacon's offers and store-carry-forward) against the
+    numpy expressions they replace, on repeated and unordered row indices."""
+    words = np.array(rows, dtype=np.uint64)
+    minus = words[::-1].copy()
+    index = np.array(data.draw(st.lists(st.integers(0, len(rows) - 1))), dtype=np.int64)
+    offers = words[index] & ~minus[index]
+    kept, sets = bits.missing(words, minus, index)
+    assert np.array_equal(kept, index[offers.any(axis=1)])
+    assert np.array_equal(sets, offers[offers.any(axis=1)])
+    mask = np.array(mask, dtype=np.uint64)
+    expected = words.copy()
+    expected[index] &= ~mask
+    bits.remove(words, index, mask)
+    assert np.array_equal(words, expected)
