@@ -123,10 +123,19 @@ class RoadTruth:
         edge, lane = np.asarray(edge, dtype=np.int64), np.asarray(lane, dtype=np.int64)
         fraction = (np.arange(samples) + 0.5) / samples
         pos = start_m[:, None] + (end_m - start_m)[:, None] * fraction[None, :]
+        pairs = list(zip(edge.tolist(), lane.tolist(), strict=True))
+        rows_of = {
+            (e, k): np.flatnonzero(self.lane_edge == e)
+            if k < 0
+            else np.array([self._lane_at[(e, k)]])
+            for e, k in set(pairs)
+        }
+        count = np.array([len(rows_of[pair]) for pair in pairs], dtype=np.int64)
         out = np.empty(len(edge))
-        for i, (e, k) in enumerate(zip(edge.tolist(), lane.tolist(), strict=True)):
-            rows = np.flatnonzero(self.lane_edge == e) if k < 0 else [self._lane_at[(e, k)]]
-            out[i] = np.mean([self.mu(np.full(samples, r), pos[i]) for r in rows])
+        for r in np.unique(count):  # cells over r lanes: one (cells, r · samples) lookup
+            at = np.flatnonzero(count == r)
+            rows = np.repeat(np.array([rows_of[pairs[i]] for i in at]), samples, axis=1)
+            out[at] = self.mu(rows, np.tile(pos[at], (1, r))).mean(axis=1)
         return out
 
     def set_lane_mu(self, rows: np.ndarray, mu: float) -> None:

@@ -53,8 +53,7 @@ def map_rows(
     holders = holds.sum(axis=0)
     some = holders > 0
     quantile = np.full((3, len(cells)), np.nan)
-    if some.any():
-        quantile[:, some] = np.nanquantile(mu_held[:, some], [0.5, 0.0, 1.0], axis=0)
+    quantile[:, some] = median_min_max(mu_held[:, some])
     edge, lane = cell_edge(cells), cell_lane(cells)
     start, end = cell_bounds(cells, k.cell_length_m, edge_length)
     return {
@@ -75,3 +74,16 @@ def map_rows(
         "age_s": t - fused.newest[known],
         "unfused_cells": int(np.count_nonzero(~fused.fusable)),
     }
+
+
+def median_min_max(values: np.ndarray) -> np.ndarray:
+    """(3, columns): each column's median, min and max over its non-NaN values (at least one
+    per column), as ``np.nanquantile(values, [0.5, 0, 1], axis=0)`` gives them to the last bit
+    (its linear method: the two middle values m_lo, m_hi of an even count give
+    m_hi − (m_hi − m_lo)·0.5), without its per-column Python loop."""
+    ordered = np.sort(values, axis=0)  # NaN last
+    count = np.count_nonzero(~np.isnan(values), axis=0)
+    column = np.arange(values.shape[1])
+    low, high = ordered[(count - 1) // 2, column], ordered[count // 2, column]
+    median = np.where(count % 2 == 1, low, high - (high - low) * 0.5)
+    return np.stack([median, ordered[0], ordered[count - 1, column]])

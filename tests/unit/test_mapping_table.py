@@ -3,11 +3,13 @@ merged and fused by the reference functions, the holders counted one vehicle at 
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from coopest.mapping.cells import MERGED, cell_bin, cell_edge, cell_lane
 from coopest.mapping.entries import fuse, merge
 from coopest.mapping.scheme import MapScheme
-from coopest.mapping.table import map_rows
+from coopest.mapping.table import map_rows, median_min_max
 from tests.unit.test_mapping_scheme import CELL_M, EDGE_M, ICE, MU_S, Ring, Run, constants, radio
 
 
@@ -66,3 +68,23 @@ def test_map_rows_are_the_union_and_the_holders_views(by_lane):
     assert on_ice.any() and (~on_ice).any()
     np.testing.assert_allclose(table["mu_union"][on_ice], 0.1, rtol=0.1)
     assert set(table["t"]) == {t}
+
+
+@settings(max_examples=80)
+@given(
+    st.integers(1, 12).flatmap(
+        lambda rows: st.lists(
+            st.lists(
+                st.one_of(st.just(np.nan), st.floats(0.01, 1.5)), min_size=rows, max_size=rows
+            ).filter(lambda column: not all(np.isnan(column))),
+            min_size=1,
+            max_size=6,
+        )
+    )
+)
+def test_median_min_max_are_numpys_nanquantile_to_the_last_bit(columns):
+    """The table's holders' median, min and max of μ̂ (NaN where a vehicle does not hold the
+    cell) equal numpy's nanquantile bit for bit, even and odd counts, repeats included."""
+    values = np.array(columns, dtype=float).T
+    expected = np.nanquantile(values, [0.5, 0.0, 1.0], axis=0)
+    assert np.array_equal(median_min_max(values), expected)

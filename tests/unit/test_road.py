@@ -81,6 +81,38 @@ def test_lookup_equals_brute_force(segs, lane, pos):
     np.testing.assert_allclose(r.mu(lane, pos), expected)
 
 
+cell_st = st.tuples(
+    st.sampled_from([("a", -1), ("a", 0), ("a", 1), ("b", -1), ("b", 0)]), metres, metres
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(segs=st.lists(segment_st, max_size=6), cells=st.lists(cell_st, min_size=1, max_size=20))
+def test_mean_mu_is_the_mean_of_the_brute_force_at_its_sample_points(segs, cells):
+    """The map table's truth beside each cell: the mean over the cell's lanes (every lane of
+    the edge for lane −1) of μ at the 21 midpoints of [start, end], cells of one and of several
+    lanes mixed."""
+    segs = [s for s in segs if not (s.edge == "b" and s.lane == 1)]
+    r = road(segs)
+    points = (np.arange(21) + 0.5) / 21
+    expected = []
+    for (edge, lane), start, end in cells:
+        lanes = [k for k, e in enumerate(EDGES) if e == edge]
+        lanes = [k for k in lanes if lane < 0 or LANES[k].endswith(f"_{lane}")]
+        expected.append(
+            np.mean(
+                [brute_force(segs, k, start + (end - start) * f) for k in lanes for f in points]
+            )
+        )
+    got = r.mean_mu(
+        np.array([r.edge_row[edge] for (edge, _), _, _ in cells]),
+        np.array([lane for (_, lane), _, _ in cells]),
+        np.array([start for _, start, _ in cells]),
+        np.array([end for _, _, end in cells]),
+    )
+    np.testing.assert_allclose(got, expected, rtol=1e-12)
+
+
 def test_an_event_replaces_the_whole_lane_and_only_that_lane():
     r = road((FrictionSegment(edge="a", lane=-1, start_m=0.0, end_m=50.0, mu=0.1),))
     r.set_lane_mu(r.lanes_of("a", 0), 0.25)
