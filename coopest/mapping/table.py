@@ -53,7 +53,8 @@ def map_rows(
     holders = holds.sum(axis=0)
     some = holders > 0
     quantile = np.full((3, len(cells)), np.nan)
-    quantile[:, some] = median_min_max(mu_held[:, some])
+    if some.any():  # (with no connected vehicle there are no rows to sort)
+        quantile[:, some] = median_min_max(mu_held[:, some])
     edge, lane = cell_edge(cells), cell_lane(cells)
     start, end = cell_bounds(cells, k.cell_length_m, edge_length)
     return {
