@@ -595,10 +595,6 @@ class Store:
         return self._rows["holders"][: self.size]
 
     @property
-    def forwarded(self) -> np.ndarray:
-        return self._rows["forwarded"][: self.size]
-
-    @property
     def vid(self) -> np.ndarray:
         return self._rows["vid"][: self.size]
 
