@@ -254,7 +254,7 @@ class MapScheme:
         rows.theta_local[...] = own.theta_local
         rows.theta_local_sd[...] = own.theta_local_sd
         self._cell = cell
-        rows.claim[...] |= self._cell_views(rows)[5]  # a visit that disagreed claims a change
+        rows.claim[...] |= self._claims(rows)
         if self.cloud is not None:
             self._exchange_with_cloud(t, rows, places)
         self.store.expire(t, k.max_age_s)
@@ -606,6 +606,27 @@ class MapScheme:
             var_own = 1.0 / omega_own
         disagrees = visiting & self._apart(theta_own, var_own, theta_map, var_map_entries)
         return theta_map, sd_map, theta, sd, known, disagrees
+
+    def _claims(self, rows: MapRows) -> np.ndarray:
+        """Whether each vehicle's open visit claims a change (model.md §12, changes of the
+        road): its data disagree with its map of the cell, or they corroborate another
+        source's claim it holds there — they agree with the claim, and they disagree with its
+        entries from before the claim or it holds none (it cannot test the change otherwise)."""
+        disagrees = self._cell_views(rows)[5]
+        theta_own, omega_own = entry_weights(rows.a, rows.b, rows.kappa, rows.n, self.k.model)
+        open_ = np.flatnonzero((rows.n > 0) & (omega_own > 0) & ~disagrees & ~rows.claim)
+        if not len(open_):
+            return disagrees
+        theta_claim, omega_claim, theta_before, w_before = self.store.claim_evidence(
+            rows.slot[open_], self.store.columns(self._cell[open_]), rows.holder[open_], self._t
+        )
+        with np.errstate(divide="ignore"):
+            own = theta_own[open_], 1.0 / omega_own[open_]
+            agrees = (omega_claim > 0) & ~self._apart(*own, theta_claim, 1.0 / omega_claim)
+            refutes_the_old = self._apart(*own, theta_before, 1.0 / w_before)
+        untested = w_before == 0
+        disagrees[open_[agrees & (untested | refutes_the_old)]] = True
+        return disagrees
 
     def _apart(self, x: np.ndarray, var_x: np.ndarray, y: np.ndarray, var_y: np.ndarray):
         """Whether estimates x and y differ by more than change_z standard deviations (False

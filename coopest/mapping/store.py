@@ -336,6 +336,41 @@ def _claim(r: _Rows, p: _Cells, state, word, mask, column, start, source, t_ref,
 
 
 @numba.njit(cache=True)
+def _claim_evidence(r: _Rows, p: _Cells, slots, columns, sources, t_ref, half_life_s):
+    """Per holder slots[i] in cell column columns[i] (-1: none): the row of the newest claim it
+    holds there by a source other than sources[i] (-1: none), and Σw·ω, Σw·ωθ over the rows
+    it holds there from visits begun before that claim."""
+    claim_row = np.full(len(slots), -1, dtype=np.int64)
+    before = np.zeros((len(slots), 2))
+    for i in range(len(slots)):
+        slot, column = slots[i], columns[i]
+        if column < 0 or slot < 0:
+            continue
+        start, source = NOT_SINCE, -1
+        for j in range(p.claim_t.shape[2]):  # newest first
+            if (
+                p.claim_source[slot, column, j] >= 0
+                and p.claim_source[slot, column, j] != sources[i]
+            ):
+                start, source = p.claim_t[slot, column, j], p.claim_source[slot, column, j]
+                break
+        if source < 0:
+            continue
+        word, bit = slot // 64, np.uint64(1) << np.uint64(slot % 64)
+        row = p.column_head[column]
+        while row >= 0:
+            if r.holders[row, word] & bit != _NOBODY:
+                if r.source[row] == source and r.start[row] == start:
+                    claim_row[i] = row
+                elif r.start[row] < start:
+                    w = 2.0 ** ((r.last[row] - t_ref) / half_life_s)
+                    before[i, 0] += w * r.omega[row]
+                    before[i, 1] += w * r.omega[row] * r.theta[row]
+            row = r.column_next[row]
+    return claim_row, before
+
+
+@numba.njit(cache=True)
 def _receive(r, p, table, shift, state, v, vid, theta, omega, key, column, receivers, t,
              t_ref, half_life_s):  # fmt: skip
     """Merge version i (v, vid, …) into the maps of the holders in receivers[i] (module
@@ -850,6 +885,28 @@ class Store:
             sums, weighing = robust[:, :STATS], robust[:, STATS].astype(np.int64)
         sums[~known], weighing[~known] = 0.0, 0
         return sums, weighing
+
+    def claim_evidence(
+        self, slots: np.ndarray, columns: np.ndarray, sources: np.ndarray, t: float
+    ) -> tuple[np.ndarray, ...]:
+        """What holder slots[i] (source id sources[i]) holds in cell column columns[i] to test
+        a claim of a change by someone else: the newest such claim's θ and ω (nan, 0: none),
+        and the θ and information W (decayed to t) of its entries from visits begun before
+        that claim (nan, 0: none)."""
+        r, p = self._arrays()
+        row, before = _claim_evidence(
+            r, p, np.asarray(slots, dtype=np.int64), np.asarray(columns, dtype=np.int64),
+            np.asarray(sources, dtype=np.int64), self.t_ref, self.half_life_s,
+        )  # fmt: skip
+        held = row >= 0
+        theta, omega = np.full(len(row), np.nan), np.zeros(len(row))
+        theta[held], omega[held] = (
+            self.column_of("theta")[row[held]],
+            self.column_of("omega")[row[held]],
+        )
+        with np.errstate(divide="ignore", invalid="ignore"):
+            theta_before = before[:, 1] / before[:, 0]
+        return theta, omega, theta_before, self.decay_factor(t) * before[:, 0]
 
     def since_of(self, slots: np.ndarray, columns: np.ndarray) -> np.ndarray:
         """The since [s] of holder slots[i] in cell column columns[i]."""

@@ -115,23 +115,7 @@ def test_no_cell_shows_a_change_before_a_vehicle_has_driven_it_since(runs, edge)
         assert np.isfinite(cells["learned"]).mean() >= 0.5  # and it does learn most of them
 
 
-@pytest.mark.parametrize(
-    "edge",
-    [
-        pytest.param("e1", marks=pytest.mark.xfail(
-            strict=True,
-            reason="measured (seeds 1–4, 25 s after the event): the frozen kilometre's median "
-            "learn time is 5–9.5 s against a median bound of 8–9 s, over the bound on seed 2 "
-            "(margin −1 s), 65 % of its cells within the bound and 8–20 % not learned at all: "
-            "vehicles that entered the road (at e1) after the dry entries were forwarded have "
-            "no map of those cells, so their crossings claim nothing (dry entries are not "
-            "carried), and some crossings carry too little information to claim "
-            "(docs/model.md §12, friction events)",
-        )),
-        "e3",
-    ],
-    ids=["freeze", "thaw"],
-)  # fmt: skip
+@pytest.mark.parametrize("edge", ["e1", "e3"], ids=["freeze", "thaw"])
 def test_the_fleet_learns_a_change_of_the_road_within_two_crossings(runs, edge):
     """model.md §12: two claims of a change supersede a cell's older entries, so the union map
     should show the change once the second vehicle that drove the cell after T has left it

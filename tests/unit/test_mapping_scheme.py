@@ -9,8 +9,9 @@ import pytest
 
 from coopest.consensus.inputs import OwnData, Places
 from coopest.fleet import append_rows, take_rows
+from coopest.mapping import bits
 from coopest.mapping.cells import NO_CELL, cell_bin, cell_edge, pack
-from coopest.mapping.entries import fuse
+from coopest.mapping.entries import entries, entry_weights, fuse
 from coopest.mapping.inputs import ENTRY_BYTES, HEADER_BYTES, MapConstants
 from coopest.mapping.scheme import MapScheme
 from coopest.network.radio import Radio, RadioConstants
@@ -471,3 +472,48 @@ def test_a_changed_cell_is_learned_once_two_vehicles_have_crossed_it_since(after
         late += late_here
     assert crossed >= 50
     assert len(late) <= crossed / 20, late
+
+
+def test_a_vehicle_corroborates_a_claim_only_when_it_cannot_test_it_and_its_data_agree():
+    """model.md §12, changes of the road: another source's claim of a change of a vehicle's
+    cell, agreeing with the vehicle's own data there, makes it claim too only when it holds no
+    entry of the cell from before the claim (it cannot test the change) or when its data
+    disagree with those old entries, though not with its whole map; with old entries that agree
+    with its data it claims nothing."""
+    road = Ring(n=16, seed=5, edges=4, informative=0.8)
+    run = Run(MapScheme(constants()), road, radio())
+    for _ in range(80):
+        run.step()
+    scheme, rows, store = run.scheme, run.rows, run.scheme.store
+    _, omega_own = entry_weights(rows.a, rows.b, rows.kappa, rows.n, scheme.k.model)
+    checked = 0
+    for i in np.flatnonzero((rows.n > 0) & (omega_own > 0) & ~rows.claim):
+        slot, cell = rows.slot[i], rows.cell[i]
+        held = store.held_by(slot)
+        old = np.flatnonzero((held.cell == cell) & (held.start < rows.start[i]))
+        column = store.columns(np.array([cell]))
+        told = store.claim_evidence(np.array([slot]), column, rows.holder[[i]], road.t)[1][0] > 0
+        if not len(old) or told or scheme._claims(rows)[i]:
+            continue  # (told: it holds a claim of the cell already)
+        checked += 1
+        truth = theta_at(np.array([road.x[i]]))[0]
+        receivers = bits.sets(np.zeros(1, dtype=np.int64), np.array([slot]), 1, store.width)
+        claim = entries(cell=[cell], source=[1000 + checked], start=[rows.start[i]], a=[5.0],
+                        b=[5.0 * truth], kappa=[1e-3], n=[100], first=[rows.start[i]],
+                        last=[road.t], claim=[True])  # fmt: skip
+        store.receive(claim, np.array([10**9 + 2 * checked]), receivers, road.t)
+        assert not scheme._claims(rows)[i]  # its old entries agree with its data
+        mine = np.flatnonzero(bits.column(store.holders, np.array([slot]))[:, 0])
+        older = mine[(store.entries.cell[mine] == cell)
+                     & (store.entries.start[mine] < rows.start[i])]  # fmt: skip
+        store.forget(older, np.full(len(older), slot))
+        assert scheme._claims(rows)[i]  # it holds none: it cannot test the claim
+        start = rows.start[i] - 1.0  # an old entry of the other surface, of little information
+        stale = claim._replace(source=np.array([2000 + checked]), start=np.array([start]),
+                               a=np.array([5e-4]), b=np.array([5e-4 * (10.0 - truth)]),
+                               first=np.array([start]), last=np.array([start + 0.5]),
+                               claim=np.array([False]))  # fmt: skip
+        store.receive(stale, np.array([10**9 + 2 * checked + 1]), receivers, road.t)
+        assert not scheme._cell_views(rows)[5][i]  # its data still agree with its whole map
+        assert scheme._claims(rows)[i]  # but not with its old entry
+    assert checked >= 3

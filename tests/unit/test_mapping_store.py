@@ -14,6 +14,7 @@ from coopest.mapping.entries import (
     concat,
     current,
     entries,
+    entry_weights,
     fuse,
     merge,
     no_entries,
@@ -79,6 +80,38 @@ def check_against(
         theta, sd = pooled(*(decay * sums[:, 1:4].T), weighing)
         np.testing.assert_allclose(theta, fused.theta, rtol=1e-9)
         np.testing.assert_allclose(sd, fused.sd, rtol=1e-6)
+        check_claim_evidence(store, held, slot, t, model)
+
+
+def check_claim_evidence(store: Store, held: Entries, slot: int, t: float, model) -> None:
+    """`claim_evidence` of one holder (its source id is its slot: the pools' sources 0 … 5
+    are holders too, so its own claims are met) in each cell, by enumeration of its map: the
+    newest of the claims of its F + 1 newest claiming sources that is another source's, that
+    entry's θ and ω, and the fusion of its entries from visits begun before it."""
+    theta, omega = entry_weights(held.a, held.b, held.kappa, held.n, model)
+    decay = 2.0 ** (-(t - held.last) / model.half_life_s)
+    cells = np.unique(held.cell)
+    got = store.claim_evidence(np.full(len(cells), slot), store.columns(cells),
+                               np.full(len(cells), slot), t)  # fmt: skip
+    for i, cell in enumerate(cells):
+        newest: dict[int, float] = {}  # per claiming source its newest claim
+        for k in np.flatnonzero((held.cell == cell) & held.claim):
+            newest[held.source[k]] = max(newest.get(held.source[k], -np.inf), held.start[k])
+        kept = sorted(newest.items(), key=lambda sc: -sc[1])[: model.claims_needed - 1]
+        others = [start for source, start in kept if source != slot]
+        if not others:
+            assert np.isnan(got[0][i]) and got[1][i] == 0 and got[3][i] == 0
+            continue
+        k = np.flatnonzero((held.cell == cell) & (held.start == others[0]) & held.claim)
+        assert len(k) == 1
+        assert got[0][i] == theta[k[0]] and got[1][i] == omega[k[0]]
+        before = (held.cell == cell) & (held.start < others[0])
+        w = np.sum(decay[before] * omega[before])
+        np.testing.assert_allclose(got[3][i], w, rtol=1e-9, atol=1e-300)
+        if w > 0:
+            np.testing.assert_allclose(
+                got[2][i], np.sum(decay[before] * omega[before] * theta[before]) / w, rtol=1e-9
+            )
 
 
 deliveries = st.lists(
