@@ -29,8 +29,9 @@ merge kernel's helpers worked by words and the beacon choice was compiled; the b
 ≈ 0.75× again, median ratio of four alternating pairs on 25 December, once the waiting rows'
 offers were gathered in one compiled pass, bits.missing), 1.8 ms at 100;
 radio ≈ 5 ms at 1000. `--trim 2`: +7–14 % at 1000 (model.md §15). Memory over one simulated
-hour at 200 vehicles (5 %): 4 600–4 700 entries and ≈ 75 kB per vehicle from 300 s to 3600 s
-(max_entries binds).
+hour at 200 vehicles (5 %): ≈ 18 000 entries and ≈ 330 kB per vehicle from 600 s to 3600 s
+(max_entries = 20 000 binds; with the former 5 000: 4 600–4 700 entries, ≈ 75 kB). The
+per-step figures above were measured with max_entries = 5 000.
 """
 
 from __future__ import annotations

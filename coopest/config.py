@@ -412,7 +412,7 @@ class MapConfig:
         1800.0, "entries older than this (since their last sample) are dropped", "s", gt=0
     )
     max_entries: int = param(
-        5000, "entries one vehicle keeps at most (over it, the oldest go first)", ge=1
+        20000, "entries one vehicle keeps at most (over it, the oldest go first)", ge=1
     )
     preview_m: float = param(
         1000.0, "how far ahead along its route a vehicle looks for mu_ahead (and downloads)", "m",

@@ -26,7 +26,7 @@ class MapConstants(NamedTuple):
     half_life_s: float = 600.0  # decay of an entry's weight, 2^(−age/half-life) [s]
     min_information: float = 1.0  # information A a kept entry and a known cell need at least
     max_age_s: float = 1800.0  # entries older than this (since their last sample) are dropped [s]
-    max_entries: int = 5000  # entries one vehicle keeps at most (the oldest go first)
+    max_entries: int = 20000  # entries one vehicle keeps at most (the oldest go first)
     preview_m: float = 1000.0  # how far ahead along its route a vehicle looks [m]
     entries_per_beacon: int = 24  # entries one beacon carries at most
     forward_window_s: float = 2.0  # an entry is forwarded only within this time of its arrival [s]
