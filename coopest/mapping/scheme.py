@@ -610,13 +610,13 @@ class MapScheme:
     def _claims(self, rows: MapRows) -> np.ndarray:
         """Whether each vehicle's open visit claims a change (model.md §12, changes of the
         road): its data disagree with its map of the cell, or they corroborate another
-        source's claim it holds there — they agree with the claim, and they disagree with its
-        entries from before the claim or it holds none (it cannot test the change otherwise)."""
-        disagrees = self._cell_views(rows)[5]
+        source's claim it holds there: they agree with the claim, and they disagree with its
+        entries of visits begun before the claim, or it holds none (nothing to test against)."""
+        claims = self._cell_views(rows)[5]  # its data disagree with its map
         theta_own, omega_own = entry_weights(rows.a, rows.b, rows.kappa, rows.n, self.k.model)
-        open_ = np.flatnonzero((rows.n > 0) & (omega_own > 0) & ~disagrees & ~rows.claim)
+        open_ = np.flatnonzero((rows.n > 0) & (omega_own > 0) & ~claims & ~rows.claim)
         if not len(open_):
-            return disagrees
+            return claims
         theta_claim, omega_claim, theta_before, w_before = self.store.claim_evidence(
             rows.slot[open_], self.store.columns(self._cell[open_]), rows.holder[open_], self._t
         )
@@ -625,8 +625,8 @@ class MapScheme:
             agrees = (omega_claim > 0) & ~self._apart(*own, theta_claim, 1.0 / omega_claim)
             refutes_the_old = self._apart(*own, theta_before, 1.0 / w_before)
         untested = w_before == 0
-        disagrees[open_[agrees & (untested | refutes_the_old)]] = True
-        return disagrees
+        claims[open_[agrees & (untested | refutes_the_old)]] = True  # it corroborates
+        return claims
 
     def _apart(self, x: np.ndarray, var_x: np.ndarray, y: np.ndarray, var_y: np.ndarray):
         """Whether estimates x and y differ by more than change_z standard deviations (False
