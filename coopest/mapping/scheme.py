@@ -83,6 +83,20 @@ _PRUNED = 0.8  # a vehicle over max_entries forgets its oldest down to this shar
 _EARLY = 0.95  # … and so do, in the same pass, those above this share
 
 
+class CellViews(NamedTuple):
+    """Per vehicle, of its current cell (MapScheme._cell_views)."""
+
+    theta_map: np.ndarray  # the map's θ̂ and sd without the open visit (M)
+    sd_map: np.ndarray
+    theta: np.ndarray  # fused with it (M ⊕ O)
+    sd: np.ndarray
+    known: np.ndarray  # bool: the cell is known
+    visiting: np.ndarray  # bool: the open visit has samples that weigh
+    theta_own: np.ndarray  # the open visit's θ and variance (inf where it does not weigh)
+    var_own: np.ndarray
+    disagrees: np.ndarray  # bool: the open visit disagrees with M
+
+
 class MapRows(NamedTuple):
     """Per-vehicle state of the map scheme (its maps are in the scheme's store, by slot)."""
 
@@ -583,10 +597,9 @@ class MapScheme:
             ahead_m=rows.ahead_m.copy(),
         )
 
-    def _cell_views(self, rows: MapRows) -> tuple[np.ndarray, ...]:
-        """Per vehicle, of its current cell: the map's θ̂ and sd without its open visit (M),
-        the fused θ̂ and sd with it (M ⊕ O), whether the cell is known, and whether the open
-        visit disagrees with the map there (module docstring)."""
+    def _cell_views(self, rows: MapRows) -> CellViews:
+        """Per vehicle, of its current cell: the map without and with its open visit, and
+        whether the open visit disagrees with the map there (module docstring)."""
         k, store = self.k, self.store
         decay = store.decay_factor(self._t)
         sums, weighing = store.cell_sums(rows.slot, store.columns(self._cell))
@@ -605,23 +618,24 @@ class MapScheme:
         with np.errstate(divide="ignore"):
             var_own = 1.0 / omega_own
         disagrees = visiting & self._apart(theta_own, var_own, theta_map, var_map_entries)
-        return theta_map, sd_map, theta, sd, known, disagrees
+        return CellViews(theta_map, sd_map, theta, sd, known, visiting, theta_own, var_own,
+                         disagrees)  # fmt: skip
 
     def _claims(self, rows: MapRows) -> np.ndarray:
         """Whether each vehicle's open visit claims a change (model.md §12, changes of the
         road): its data disagree with its map of the cell, or they corroborate another
         source's claim it holds there: they agree with the claim, and they disagree with its
         entries of visits begun before the claim, or it holds none (nothing to test against)."""
-        claims = self._cell_views(rows)[5]  # its data disagree with its map
-        theta_own, omega_own = entry_weights(rows.a, rows.b, rows.kappa, rows.n, self.k.model)
-        open_ = np.flatnonzero((rows.n > 0) & (omega_own > 0) & ~claims & ~rows.claim)
+        views = self._cell_views(rows)
+        claims = views.disagrees  # its data disagree with its map
+        open_ = np.flatnonzero(views.visiting & ~claims & ~rows.claim)
         if not len(open_):
             return claims
         theta_claim, omega_claim, theta_before, w_before = self.store.claim_evidence(
             rows.slot[open_], self.store.columns(self._cell[open_]), rows.holder[open_], self._t
         )
+        own = views.theta_own[open_], views.var_own[open_]
         with np.errstate(divide="ignore"):
-            own = theta_own[open_], 1.0 / omega_own[open_]
             agrees = (omega_claim > 0) & ~self._apart(*own, theta_claim, 1.0 / omega_claim)
             refutes_the_old = self._apart(*own, theta_before, 1.0 / w_before)
         untested = w_before == 0
@@ -642,7 +656,9 @@ class MapScheme:
         if not self._stale or self._places is None or len(self._cell) != len(rows.holder):
             return
         k = self.k
-        theta_map, sd_map, theta, sd, known, disagrees = self._cell_views(rows)
+        views = self._cell_views(rows)
+        theta_map, sd_map, theta, sd = views.theta_map, views.sd_map, views.theta, views.sd
+        known, disagrees = views.known, views.disagrees
         local, var_local = rows.theta_local, rows.theta_local_sd**2
         agrees = known & ~disagrees & ~self._apart(local, var_local, theta, sd**2)
         agrees &= np.isfinite(var_local) & (var_local > 0)

@@ -514,6 +514,6 @@ def test_a_vehicle_corroborates_a_claim_only_when_it_cannot_test_it_and_its_data
                                first=np.array([start]), last=np.array([start + 0.5]),
                                claim=np.array([False]))  # fmt: skip
         store.receive(stale, np.array([10**9 + 2 * checked + 1]), receivers, road.t)
-        assert not scheme._cell_views(rows)[5][i]  # its data still agree with its whole map
+        assert not scheme._cell_views(rows).disagrees[i]  # its data still agree with its whole map
         assert scheme._claims(rows)[i]  # but not with its old entry
     assert checked >= 3
