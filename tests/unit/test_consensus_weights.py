@@ -236,6 +236,16 @@ def test_convergence_of_a_w_that_is_not_symmetric():
     assert not rows_only.converges
 
 
+def assert_weights_as_of(adjacency: sp.csr_matrix, graph: sp.csr_matrix) -> None:
+    """Every weight design gives `adjacency` the weights of `graph` (the same edge set)."""
+    for scheme in WEIGHT_DESIGNS:
+        np.testing.assert_allclose(
+            weight_matrix(adjacency, scheme, 0.4).toarray(),
+            weight_matrix(graph, scheme, 0.4).toarray(),
+            atol=1e-7,
+        )
+
+
 def test_duplicate_entries_of_the_adjacency_are_one_link():
     """A CSR adjacency may store a link twice (not canonical): it is one link."""
     path = path_graph(3)
@@ -244,12 +254,7 @@ def test_duplicate_entries_of_the_adjacency_are_one_link():
     )  # row 0 holds 0 → 1 twice, row 2 holds 2 → 1 twice
     assert not twice.has_canonical_format
     for adjacency in (twice, 2.0 * path):  # nor do the stored values weigh a link
-        for scheme in WEIGHT_DESIGNS:
-            np.testing.assert_allclose(
-                weight_matrix(adjacency, scheme, 0.4).toarray(),
-                weight_matrix(path, scheme, 0.4).toarray(),
-                atol=1e-7,
-            )
+        assert_weights_as_of(adjacency, path)
 
 
 def test_stored_zeros_of_the_adjacency_are_not_links():
@@ -264,12 +269,7 @@ def test_stored_zeros_of_the_adjacency_are_not_links():
     only_zeros = sp.csr_matrix((np.zeros(2), ([0, 1], [1, 0])), shape=(2, 2))
     assert only_zeros.nnz == 2
     np.testing.assert_array_equal(weight_matrix(only_zeros, "metropolis").toarray(), np.eye(2))
-    for scheme in WEIGHT_DESIGNS:
-        np.testing.assert_allclose(
-            weight_matrix(with_zeros, scheme, 0.4).toarray(),
-            weight_matrix(path, scheme, 0.4).toarray(),
-            atol=1e-7,
-        )
+    assert_weights_as_of(with_zeros, path)
 
 
 def test_weight_matrix_refuses_bad_adjacency_and_unknown_designs():
