@@ -102,8 +102,9 @@ class RingTraffic:
         noise = self.rng.normal(0.0, NOISE, n) / np.sqrt(SAMPLES)  # mean noise of the samples
         f = theta * phi + noise
         a, b = (np.where(on, w * x, 0.0) for x in (phi**2, phi * f))
-        # normalised by the noise: κ = 1
-        return OwnData(a, b, np.where(on, SAMPLES, 0), np.ones(n), np.full(n, np.nan), np.ones(n))
+        # normalised by the noise: κ = 1; no change alarms
+        return OwnData(a, b, np.where(on, SAMPLES, 0), np.ones(n), np.full(n, np.nan),
+                       np.ones(n), np.zeros(n, dtype=bool))  # fmt: skip
 
     def positions(self) -> np.ndarray:
         angle = 2 * np.pi * self.x / self.length

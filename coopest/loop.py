@@ -247,8 +247,9 @@ class CoSimulation:
         """What every connected vehicle's estimator learnt in the step (model.md §11)."""
         s = self.fleet.onboard
         return OwnData(
-            s.step_a, s.step_b, s.step_n, s.theta_local, s.theta_local_sd, s.residual_scale
-        )
+            s.step_a, s.step_b, s.step_n, s.theta_local, s.theta_local_sd, s.residual_scale,
+            s.step_alarm,
+        )  # fmt: skip
 
     def _beacon_round(self, t: float, obs: Observation, rows: np.ndarray, places: Places):
         """One beacon round (model.md §6–§7): broadcast, radio, the scheme's combination."""

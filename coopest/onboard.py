@@ -70,6 +70,7 @@ class OnboardState(NamedTuple):
     step_a: np.ndarray  # the used block's I = Σ w·(φ² − d)/σ_f² (0 when it was not used)
     step_b: np.ndarray  # its J = Σ w·(φ·f − b)/σ_f²
     step_n: np.ndarray  # int: its number of samples
+    step_alarm: np.ndarray  # bool: the local estimate's change detector alarmed in the step
     vr: np.ndarray  # true slip r·ω − v at the end of the last step [m/s]
     mu_tyre: np.ndarray  # true utilised friction F_x/F_n at the end of the last step
     mu_meas: np.ndarray  # measured friction a_meas/g at the end of the last step
@@ -202,6 +203,7 @@ def _make_kernel(fingerprint: str, square_root_stribeck: bool, adapts_bank: bool
             s.step_a[i] = numeric.where(used, info, 0.0)
             s.step_b[i] = numeric.where(used, cross, 0.0)
             s.step_n[i] = numeric.where(used, pe.size, 0)
+            s.step_alarm[i] = alarm
             if adapts_bank:  # a compile-time constant; a change under the vehicle makes the
                 # bank's data stale too
                 th, pp, th_p, w_p, gp, gn, alarm, _ = rls.step(
@@ -289,6 +291,7 @@ class Onboard:
             step_a=zeros.copy(),
             step_b=zeros.copy(),
             step_n=np.zeros(n, dtype=np.int64),
+            step_alarm=np.zeros(n, dtype=bool),
             vr=zeros.copy(),
             mu_tyre=zeros.copy(),
             mu_meas=zeros.copy(),

@@ -59,7 +59,8 @@ class OwnData(NamedTuple):
     the least-squares sums of the step's block of samples of f = θ·φ as the estimator used
     them — weighted by w = 1/m², bias-compensated and normalised by the nominal noise variance
     σ_f² (model.md §11: I = Σw(φ² − d)/σ_f², J = Σw(φf − b)/σ_f²), zero for a block it did not
-    use — the local estimate at the end of the step, and the residual scale κ (§11)."""
+    use — the local estimate at the end of the step, the residual scale κ, and whether the
+    estimate's change detector alarmed in the step (§11)."""
 
     a: np.ndarray  # A: Σ w·φ² (the step's information)
     b: np.ndarray  # Σ w·φ·f
@@ -67,6 +68,7 @@ class OwnData(NamedTuple):
     theta_local: np.ndarray  # θ̂_local at the end of the step
     theta_local_sd: np.ndarray  # its standard deviation (NaN when the estimator has none)
     residual_scale: np.ndarray  # κ: the estimator's running residual variance ratio
+    alarm: np.ndarray  # bool: the CUSUM alarmed on the step's block (the estimate restarted)
 
 
 class RoadGeometry(NamedTuple):

@@ -8,7 +8,9 @@ Per SUMO step the loop calls `adapt(t, rows, own, places)` with the step's data 
 on-board estimator (:class:`~coopest.consensus.inputs.OwnData`) and where each vehicle is
 (:class:`~coopest.consensus.inputs.Places`): a vehicle adds its step to its *open visit* of
 its cell; when it leaves the cell the visit becomes a finished entry of its own map (if it
-gathered at least `min_information`). Per beacon round, as for every scheme,
+gathered at least `min_information`, or was sent already). A change alarm of the vehicle's own
+estimator restarts the visit's data (model.md §12, changes of the road). Per beacon round, as
+for every scheme,
 
     payload = scheme.beacon(t, rows); scheme.forge(payload, liars, theta)
     links = radio.exchange(..., payload=payload); scheme.round(t, rows, links, places)
@@ -247,18 +249,25 @@ class MapScheme:
         k = self.k
         self._t = float(t)
         self._sync(rows)
-        own = OwnData(*(np.asarray(x, dtype=np.int64 if name == "n" else float)
+        dtypes = {"n": np.int64, "alarm": bool}
+        own = OwnData(*(np.asarray(x, dtype=dtypes.get(name, float))
                         for name, x in zip(OwnData._fields, own, strict=True)))  # fmt: skip
         cell = cell_ids(places.edge, places.lane, places.pos, places.internal,
                         k.cell_length_m, k.by_lane)  # fmt: skip
         moved = cell != rows.cell
-        self._close(np.flatnonzero(moved & (rows.cell != NO_CELL) & (rows.a >= k.min_information)),
+        self._close(np.flatnonzero(moved & (rows.cell != NO_CELL) & self._worth_sending(rows)),
                     rows)  # fmt: skip
         rows.cell[moved] = cell[moved]
         rows.start[moved] = t
         for column in (rows.a, rows.b, rows.n, rows.sent_n, rows.claim):
             column[moved] = 0
         rows.first[moved] = rows.last[moved] = rows.sent_t[moved] = np.nan
+        # a change alarm of the vehicle's own estimator restarts its visit's data: what came
+        # before it is of the old surface or of the transient onto the new one (model.md §12,
+        # changes of the road); the visit keeps its key and its samples go on counting, so
+        # this version supersedes those already sent
+        for column in (rows.a, rows.b, rows.claim):
+            column[own.alarm] = 0
         gained = (cell != NO_CELL) & (own.n > 0)
         rows.first[gained & (rows.n == 0)] = t
         rows.last[gained] = t
@@ -275,6 +284,12 @@ class MapScheme:
         self._bound()
         self.store.rebase(t)
         self._cell, self._places, self._stale = cell, places, True
+
+    def _worth_sending(self, rows: MapRows) -> np.ndarray:
+        """Whether each open visit is an entry for others: it holds `map.min_information`, or
+        a version of it was sent already (a visit restarted by a change alarm must supersede
+        what it sent before, whatever it holds now)."""
+        return (rows.a >= self.k.min_information) | (rows.sent_n > 0)
 
     def _bound(self) -> None:
         """A vehicle over max_entries forgets its oldest entries, down to _PRUNED of it (and
@@ -390,7 +405,7 @@ class MapScheme:
         if k.v2v and n:
             self._rearm(t, rows)
             recent = t - rows.sent_t < k.carry_period_s - 1e-9  # False while NaN
-            grown = (rows.a >= k.min_information) & (rows.n > rows.sent_n)
+            grown = self._worth_sending(rows) & (rows.n > rows.sent_n)
             fresh = np.flatnonzero(grown & ~recent)
             rows.sent_n[fresh], rows.sent_t[fresh] = rows.n[fresh], t
             limit = np.zeros(self.store.capacity, dtype=np.int64)

@@ -33,9 +33,13 @@ KAPPA = NOISE**2  # the samples are weighted by 1/m² only: κ is the noise vari
 EXACT = FusionModel(half_life_s=HALF_LIFE_S, model_sd=0.0)  # no model error
 
 
-def visit_samples(seed: int, visits: int, claims: float = 0.0, sources: int = 4) -> list[dict]:
+def visit_samples(
+    seed: int, visits: int, claims: float = 0.0, sources: int = 4, restarts: float = 0.3
+) -> list[dict]:
     """`visits` visits of 3 cells by `sources` sources, each with samples (time, φ, f) of
-    f = θ_cell·φ + noise, θ = 1, 3, 9 by cell; a share `claims` of them claim a change."""
+    f = θ_cell·φ + noise, θ = 1, 3, 9 by cell; a share `claims` of them claim a change, and a
+    share `restarts` restart their data at a change alarm of the source's estimator (at sample
+    `restart`: later versions hold less information than earlier ones, model.md §12)."""
     rng = np.random.default_rng(seed)
     out = []
     for v in range(visits):
@@ -45,14 +49,23 @@ def visit_samples(seed: int, visits: int, claims: float = 0.0, sources: int = 4)
         phi = rng.uniform(0.01, 2.0, count)
         f = (1.0, 3.0, 9.0)[cell] * phi + rng.normal(0.0, NOISE, count)
         time = start + 0.01 * np.arange(1, count + 1)
+        claim = bool(rng.random() < claims)
+        restart = int(rng.integers(1, count)) if count > 1 and rng.random() < restarts else 0
         out.append({"cell": cell, "source": source, "start": start, "time": time, "phi": phi,
-                    "f": f, "claim": bool(rng.random() < claims)})  # fmt: skip
+                    "f": f, "claim": claim, "restart": restart})  # fmt: skip
     return out
 
 
+def kept(visit: dict, samples: str) -> np.ndarray:
+    """The samples ("phi" or "f") a finished visit's entry holds: those from its restart on."""
+    return visit[samples][visit["restart"] :]
+
+
 def version(visit: dict, samples: int) -> Entries:
-    """The entry of a visit after its first `samples` samples."""
-    phi, f, time = visit["phi"][:samples], visit["f"][:samples], visit["time"][:samples]
+    """The entry of a visit after its first `samples` samples: the sums of those from its
+    restart on, once the restart is among them."""
+    kept = slice(visit["restart"] if samples > visit["restart"] else 0, samples)
+    phi, f, time = visit["phi"][kept], visit["f"][kept], visit["time"]
     m2 = 1.0 + phi**2
     return entries(
         cell=[visit["cell"]], source=[visit["source"]], start=[visit["start"]],
@@ -150,7 +163,7 @@ def test_a_cell_changes_when_enough_sources_claim_it(needed, m):
         assert got == expected
         kept = current(m, needed)
         mine = m.cell == cell
-        assert np.count_nonzero(kept.cell == cell) == np.count_nonzero(mine & (m.last >= got))
+        assert np.count_nonzero(kept.cell == cell) == np.count_nonzero(mine & (m.start >= got))
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -162,10 +175,10 @@ def test_fusing_every_entry_is_the_central_batch_estimate(seed):
     fused = fuse(merge(*(version(v, len(v["phi"])) for v in visits)), t, EXACT)
     for i, cell in enumerate(fused.cell):
         mine = [v for v in visits if v["cell"] == cell]
-        d = np.concatenate([np.full(len(v["phi"]), 2 ** (-(t - v["time"][-1]) / HALF_LIFE_S))
+        d = np.concatenate([np.full(len(kept(v, "phi")), 2 ** (-(t - v["time"][-1]) / HALF_LIFE_S))
                             for v in mine])  # fmt: skip
-        phi = np.concatenate([v["phi"] for v in mine])
-        f = np.concatenate([v["f"] for v in mine])
+        phi = np.concatenate([kept(v, "phi") for v in mine])
+        f = np.concatenate([kept(v, "f") for v in mine])
         w = d / (1.0 + phi**2)
         theta = np.sum(w * phi * f) / np.sum(w * phi**2)
         assert fused.theta[i] == pytest.approx(theta, rel=1e-9)
@@ -190,10 +203,10 @@ def test_with_model_error_the_fusion_is_the_random_effects_least_squares(seed):
             e = version(v, len(v["phi"]))
             theta, omega = entry_weights(e.a, e.b, e.kappa, e.n, model)
             tau = model.model_sd * np.clip(theta[0], model.theta_min, model.theta_max)
-            phi = v["phi"]
+            phi = kept(v, "phi")
             blocks.append(np.diag(KAPPA * (1.0 + phi**2)) + tau**2 * np.outer(phi, phi))
             x.append(phi)
-            y.append(v["f"])
+            y.append(kept(v, "f"))
             theta_k.append(theta[0])
             omega_k.append(omega[0])
         size = sum(len(b) for b in blocks)

@@ -11,7 +11,7 @@ from coopest.consensus.inputs import OwnData, Places
 from coopest.fleet import append_rows, take_rows
 from coopest.mapping import bits
 from coopest.mapping.cells import NO_CELL, cell_bin, cell_edge, pack
-from coopest.mapping.entries import entries, entry_weights, fuse
+from coopest.mapping.entries import concat, entries, entry_weights, fuse, take
 from coopest.mapping.inputs import ENTRY_BYTES, HEADER_BYTES, MapConstants
 from coopest.mapping.scheme import MapScheme
 from coopest.network.radio import Radio, RadioConstants
@@ -84,7 +84,8 @@ class Ring:
         sums = [np.where(on, np.sum(v / m2, axis=1), 0.0) for v in (phi**2, phi * f)]
         # the sums are not normalised by the noise: κ is its variance
         kappa = np.full(n, self.noise_sd**2)
-        return OwnData(*sums, count, np.full(n, 1.0), np.full(n, np.nan), kappa)
+        return OwnData(*sums, count, np.full(n, 1.0), np.full(n, np.nan), kappa,
+                       np.zeros(n, dtype=bool))  # fmt: skip
 
     def positions(self) -> np.ndarray:
         angle = 2 * math.pi * self.x / self.length
@@ -119,12 +120,15 @@ class Run:
         self.visit_no = np.zeros(len(road.x), dtype=np.int64)
         self.last_cell = np.full(len(road.x), NO_CELL)
 
-    def step(self, active=None, liars=None, lie=None):
+    def step(self, active=None, liars=None, lie=None, tamper=None):
+        """One step; `tamper(own, cell)` may replace what the estimators learnt in it."""
         road = self.road
         road.advance()
         places = road.places()
         own = road.own(active)
         cell = road.cells()
+        if tamper is not None:
+            own = tamper(own, cell)
         self.visit_no += cell != self.last_cell
         self.last_cell = cell
         for i in np.flatnonzero(own.n > 0):
@@ -517,3 +521,69 @@ def test_a_vehicle_corroborates_a_claim_only_when_it_cannot_test_it_and_its_data
         assert not scheme._cell_views(rows).disagrees[i]  # its data still agree with its whole map
         assert scheme._claims(rows)[i]  # but not with its old entry
     assert checked >= 3
+
+
+@pytest.mark.parametrize("quiet_after", [False, True])
+def test_a_change_alarm_restarts_the_open_visit_and_its_last_version_replaces_the_sent_ones(
+    quiet_after,
+):
+    """model.md §12, changes of the road: vehicle 0 enters a cell with a block of great
+    information and a wrong θ (the transient onto a new surface), and its estimator alarms three
+    steps later. Its entry of the visit then holds only the data from the alarm on, its n
+    counts every sample, and the other vehicles end with that version instead of the transient
+    one it sent before the alarm, also when after the alarm it gathers less than
+    map.min_information (`quiet_after`)."""
+    road = Ring(n=40, seed=3, edges=4, informative=1.0)
+    run = Run(MapScheme(constants()), road, radio())
+    for _ in range(150):  # the vehicles' maps know the cells of the ring
+        run.step()
+    visit = {"cell": None, "steps": 0, "a": 0.0, "b": 0.0, "n": 0, "done": False}
+
+    def tamper(own, cell):
+        if visit["done"]:
+            return own
+        if visit["cell"] is None and cell[0] != run.last_cell[0]:
+            visit["cell"] = cell[0]  # vehicle 0 enters a new cell: the transient block
+        if visit["cell"] is None:
+            return own
+        if cell[0] != visit["cell"]:
+            visit["done"] = True
+            return own
+        a, b, n, alarm = own.a.copy(), own.b.copy(), own.n.copy(), own.alarm.copy()
+        k = visit["steps"]
+        if k == 0:
+            a[0] = visit["transient"] = 1e3 * own.a[0]
+            b[0] = 5.0 * a[0]  # θ = 5: far from the ring's θ = 1 or 9
+        elif k == 3:
+            alarm[0] = True
+            if quiet_after:
+                a[0], b[0] = 1e-4, 1e-4 * theta_at(road.x[:1])[0]
+        elif k > 3 and quiet_after:
+            a[0] = b[0] = n[0] = 0
+        if k >= 3:
+            visit["a"], visit["b"] = visit["a"] + a[0], visit["b"] + b[0]
+        visit["n"] += n[0]
+        visit["steps"] += 1
+        return own._replace(a=a, b=b, n=n, alarm=alarm)
+
+    sent_before_alarm = []
+    while not visit["done"]:
+        run.step(tamper=tamper)
+        sender, versions, _ = run.scheme.sent()
+        if visit["steps"] <= 3:
+            sent_before_alarm += [take(versions, (sender == 0) & (versions.cell == visit["cell"]))]
+    for _ in range(3):  # the finished visit's last version goes out and arrives
+        run.step()
+    transient = concat(sent_before_alarm)
+    assert len(transient.a) and transient.a.min() >= visit["transient"]  # it was sent
+    assert transient.claim.all()  # claiming a change
+    store, rows = run.scheme.store, run.rows
+    for i in range(len(road.x)):
+        held = store.held_by(rows.slot[i])
+        mine = held.cell == visit["cell"]
+        mine &= held.source == rows.holder[0]
+        assert np.count_nonzero(mine) == 1, i  # the visit's one entry, in every map
+        assert held.n[mine][0] == visit["n"]
+        assert held.a[mine][0] == pytest.approx(visit["a"], rel=1e-12)
+        assert held.b[mine][0] == pytest.approx(visit["b"], rel=1e-12)
+        assert not held.claim[mine][0]  # the data from the alarm on agree with the map

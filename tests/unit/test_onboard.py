@@ -222,11 +222,16 @@ def test_change_detection_learns_the_ice_within_half_a_second():
     first, history = dry_to_ice(exp)
     assert np.median(first) <= 0.5
     assert np.all(history[-1]["alarms_local"] >= 1)
+    # the step's flag, which restarts a map visit (model.md §12), marks the steps that alarmed
+    counts = column(history, "alarms_local")
+    grew = np.diff(counts, axis=0, prepend=np.zeros_like(counts[:1])) > 0
+    np.testing.assert_array_equal(column(history, "step_alarm"), grew)
     onboard = Onboard(exp)
     onboard.estimator = onboard.estimator._replace(cusum_threshold=math.inf)  # no detection
     slow, history = dry_to_ice(exp, onboard)
     assert np.median(slow) >= np.median(first) + 0.5
     assert np.all(history[-1]["alarms_local"] == 0)
+    assert not column(history, "step_alarm").any()
 
 
 def test_no_alarm_while_the_road_stays_the_same():
