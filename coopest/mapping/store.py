@@ -177,6 +177,13 @@ def _resized(
 
 
 @numba.njit(cache=True, inline="always")
+def _decay(last: float, t_ref: float, half_life_s: float) -> float:
+    """An entry's decay weight 2^((last − t_ref)/half-life), relative to the store's t_ref
+    (model.md §12, fusion with decay: d_k is this times Store.decay_factor(t))."""
+    return 2.0 ** ((last - t_ref) / half_life_s)
+
+
+@numba.njit(cache=True, inline="always")
 def _hash(key: int, shift: np.uint64) -> int:
     return np.int64((np.uint64(key) * _FIBONACCI) >> shift)
 
@@ -233,7 +240,7 @@ def _account(r: _Rows, p: _Cells, row, word, mask, sign, t_ref, half_life_s):
     of the bitsets, number `word`) in their sums. (The kernels' helpers work a word at a time:
     every call passes all of the store's arrays, and their reference counts cost ≈ 0.5 µs.)"""
     column = r.column[row]
-    w = sign * 2.0 ** ((r.last[row] - t_ref) / half_life_s)
+    w = sign * _decay(r.last[row], t_ref, half_life_s)
     omega, theta = r.omega[row], r.theta[row]
     bits_left = mask
     while bits_left != _NOBODY:
@@ -363,7 +370,7 @@ def _claim_evidence(r: _Rows, p: _Cells, slots, columns, sources, t_ref, half_li
                 if r.source[row] == source and r.start[row] == start:
                     claim_row[i] = row
                 elif r.start[row] < start:
-                    w = 2.0 ** ((r.last[row] - t_ref) / half_life_s)
+                    w = _decay(r.last[row], t_ref, half_life_s)
                     before[i, 0] += w * r.omega[row]
                     before[i, 1] += w * r.omega[row] * r.theta[row]
             row = r.column_next[row]
@@ -476,7 +483,7 @@ def _settle_column(r: _Rows, p: _Cells, column, wanted, t_ref, half_life_s, trim
     rows = rows[np.argsort(r.source[rows], kind="mergesort")]  # by source, stable
     for i in range(size):
         row = rows[i]
-        w = 2.0 ** ((r.last[row] - t_ref) / half_life_s)
+        w = _decay(r.last[row], t_ref, half_life_s)
         stats[0, i], stats[1, i] = w * r.a[row], w * r.omega[row]
         stats[2, i] = stats[1, i] * r.theta[row]
         stats[3, i] = stats[2, i] * r.theta[row]
