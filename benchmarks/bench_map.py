@@ -31,7 +31,9 @@ offers were gathered in one compiled pass, bits.missing), 1.8 ms at 100;
 radio ≈ 5 ms at 1000. `--trim 2`: +7–14 % at 1000 (model.md §15). Memory over one simulated
 hour at 200 vehicles (5 %): ≈ 18 000 entries and ≈ 330 kB per vehicle from 600 s to 3600 s
 (max_entries = 20 000 binds; with the former 5 000: 4 600–4 700 entries, ≈ 75 kB). The
-per-step figures above were measured with max_entries = 5 000.
+per-step figures above were measured with max_entries = 5 000; with 20 000 (25 December, one
+run, another job on the second core) map_ms_p50 = 17.5 ms at 1000 vehicles (beacon 4.8, round
+11.2, adapt 1.4), ≈ 1 000 entries per vehicle after the 80 s: the limit does not bind here.
 """
 
 from __future__ import annotations
