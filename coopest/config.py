@@ -401,7 +401,11 @@ class MapConfig:
     each vehicle's own data, gossiped over the radio and/or a cloud."""
 
     cell_length_m: float = param(50.0, "cell length along a lane", "m", gt=0)
-    by_lane: bool = param(True, "one cell per lane (false: the lanes of an edge merged)")
+    by_lane: bool = param(
+        True,
+        "one cell per lane (false: the lanes of an edge merged, better for sparse traffic on a "
+        "road whose friction does not vary by lane: docs/studies.md, density_sweep)",
+    )
     half_life_s: float = param(
         600.0, "half-life of an entry's weight in the fusion, 2^(−age/half-life)", "s", gt=0
     )
