@@ -143,13 +143,18 @@ def test_any_delivery_order_with_repeats_and_delays_gives_the_same_map(messages,
         np.testing.assert_array_equal(x, y)
 
 
-def brute_force_since(e: Entries, cell: int, needed: int = 2) -> float:
-    """The `needed`-th newest of the sources' newest claim times in `cell`, by enumeration."""
+def newest_claims(e: Entries, cell: int) -> dict[int, float]:
+    """Per source that claims a change of `cell` in `e`, its newest claim time, by enumeration."""
     newest: dict[int, float] = {}
     for c, source, start, claim in zip(e.cell, e.source, e.start, e.claim, strict=True):
         if c == cell and claim:
             newest[source] = max(newest.get(source, -math.inf), start)
-    times = sorted(newest.values(), reverse=True)
+    return newest
+
+
+def brute_force_since(e: Entries, cell: int, needed: int = 2) -> float:
+    """The `needed`-th newest of the sources' newest claim times in `cell`, by enumeration."""
+    times = sorted(newest_claims(e, cell).values(), reverse=True)
     return times[needed - 1] if len(times) >= needed else NOT_SINCE
 
 

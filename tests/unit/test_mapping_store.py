@@ -22,7 +22,13 @@ from coopest.mapping.entries import (
     take,
 )
 from coopest.mapping.store import Store
-from tests.unit.test_mapping_entries import POOL, ROBUST_POOL, assert_same, version
+from tests.unit.test_mapping_entries import (
+    POOL,
+    ROBUST_POOL,
+    assert_same,
+    newest_claims,
+    version,
+)
 
 HALF_LIFE_S = 60.0
 MODEL = FusionModel(half_life_s=HALF_LIFE_S)
@@ -94,9 +100,7 @@ def check_claim_evidence(store: Store, held: Entries, slot: int, t: float, model
     got = store.claim_evidence(np.full(len(cells), slot), store.columns(cells),
                                np.full(len(cells), slot), t)  # fmt: skip
     for i, cell in enumerate(cells):
-        newest: dict[int, float] = {}  # per claiming source its newest claim
-        for k in np.flatnonzero((held.cell == cell) & held.claim):
-            newest[held.source[k]] = max(newest.get(held.source[k], -np.inf), held.start[k])
+        newest = newest_claims(held, cell)
         kept = sorted(newest.items(), key=lambda sc: -sc[1])[: model.claims_needed - 1]
         others = [start for source, start in kept if source != slot]
         if not others:
