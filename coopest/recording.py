@@ -14,7 +14,6 @@ import os
 import shutil
 import tempfile
 from collections.abc import Mapping
-from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -168,6 +167,9 @@ class TableWriter:
     A row group is written when `rows_per_group` rows or `batches_per_group` appends are
     pending, whichever comes first: each pending batch holds Arrow buffers of its own, so a
     table that gets one row per append (the network table) must not wait for 65536 of them.
+    An append of one row (every value a scalar) is kept as Python values until the next batch
+    or the row group: converting each such row to Arrow on its own costs more than the rest of
+    a small fleet's step.
     """
 
     def __init__(
@@ -183,6 +185,8 @@ class TableWriter:
         self.rows_per_group = rows_per_group
         self.batches_per_group = batches_per_group
         self._pending: list[pa.RecordBatch] = []
+        self._rows: list[list[Any]] = []  # one-row appends since the last batch, schema order
+        self._appends = 0  # appends pending (batches and rows)
         self._pending_rows = 0
         self._parquet = (
             pq.ParquetWriter(folder / f"{name}.parquet", schema, compression="zstd")
@@ -195,24 +199,38 @@ class TableWriter:
 
     def append(self, columns: Mapping[str, Any]) -> None:
         """Add rows; `columns` maps every schema field to an array (or a scalar broadcast)."""
-        n = max((np.size(v) for v in columns.values() if np.ndim(v) > 0), default=1)
-        arrays = []
-        for f in self.schema:
-            v = columns[f.name]
-            if np.ndim(v) == 0:
-                v = [v] * n
-            arrays.append(pa.array(v, type=f.type, from_pandas=True))
-        batch = pa.RecordBatch.from_arrays(arrays, schema=self.schema)
-        if batch.num_rows:
+        n = max((np.size(v) for v in columns.values() if np.ndim(v) > 0), default=None)
+        if n is None:  # one row
+            self._rows.append([columns[f.name] for f in self.schema])
+        else:
+            self._convert_rows()
+            arrays = []
+            for f in self.schema:
+                v = columns[f.name]
+                if np.ndim(v) == 0:
+                    v = [v] * n
+                arrays.append(pa.array(v, type=f.type, from_pandas=True))
+            batch = pa.RecordBatch.from_arrays(arrays, schema=self.schema)
+            if not batch.num_rows:
+                return
             self._pending.append(batch)
-            self._pending_rows += batch.num_rows
-        if (
-            self._pending_rows >= self.rows_per_group
-            or len(self._pending) >= self.batches_per_group
-        ):
+        self._appends += 1
+        self._pending_rows += n or 1
+        if self._pending_rows >= self.rows_per_group or self._appends >= self.batches_per_group:
             self.flush()
 
+    def _convert_rows(self) -> None:
+        """The one-row appends kept as Python values become one batch, in their place."""
+        if not self._rows:
+            return
+        columns = zip(*self._rows, strict=True)
+        arrays = [pa.array(list(v), type=f.type, from_pandas=True)
+                  for f, v in zip(self.schema, columns, strict=True)]  # fmt: skip
+        self._pending.append(pa.RecordBatch.from_arrays(arrays, schema=self.schema))
+        self._rows.clear()
+
     def flush(self) -> None:
+        self._convert_rows()
         if not self._pending:
             return
         table = pa.Table.from_batches(self._pending, schema=self.schema)
@@ -221,6 +239,7 @@ class TableWriter:
         if self._csv is not None:
             self._csv.write_table(table)
         self._pending.clear()
+        self._appends = 0
         self._pending_rows = 0
 
     def close(self) -> None:
@@ -289,7 +308,7 @@ class Recorder:
                     }
                 )
         if s.ego is not None and self.ego is not None:
-            self.ego.append({**asdict(s.ego), "t": t})
+            self.ego.append({**vars(s.ego), "t": t})
         if s.map_cells is not None and self.map is not None:
             self.map.append({**s.map_cells, "t": t})
         if s.obs.collisions:

@@ -115,7 +115,54 @@ def test_one_row_appends_are_flushed_in_bounded_groups(tmp_path):
     row = {f.name: 1 for f in NETWORK_SCHEMA}
     for _ in range(1100):
         w.append(row)
-        assert len(w._pending) < 512
+        assert len(w._rows) + len(w._pending) < 512
     w.close()
     meta = pq.ParquetFile(tmp_path / "network.parquet").metadata
     assert meta.num_rows == 1100 and meta.num_row_groups == 3
+
+
+def test_one_row_and_batch_appends_keep_their_order_values_and_row_groups(tmp_path):
+    """One-row appends wait as Python values and batches as Arrow: read back, the table is
+    every append in order (NaN and None as nulls, numpy scalars as their values), and a row
+    group closes at batches_per_group appends or rows_per_group rows, counting a row as one."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    schema = pa.schema([("t", pa.float64()), ("name", pa.string()), ("flag", pa.bool_()),
+                        ("count", pa.int64())])  # fmt: skip
+    w = TableWriter(tmp_path, "mixed", schema, "both", rows_per_group=6, batches_per_group=3)
+    rows = [
+        {"t": 0.0, "name": "a", "flag": True, "count": 1},
+        {"t": np.float64(np.nan), "name": None, "flag": np.bool_(False), "count": np.int64(2)},
+        {"t": 0.2, "name": "c", "flag": False, "count": 3},  # 3 appends: group of 3
+        {"t": np.arange(3) + 1.0, "name": np.array(["d", "e", "f"], dtype=object),
+         "flag": np.array([True, False, True]), "count": 4},  # a batch, scalar broadcast
+        {"t": np.empty(0), "name": np.empty(0, dtype=object), "flag": np.empty(0, dtype=bool),
+         "count": np.empty(0, dtype=np.int64)},  # nothing: not an append
+        {"t": 5.0, "name": "g", "flag": True, "count": 5},
+        {"t": 6.0, "name": "h", "flag": False, "count": 6},  # 3 appends: group of 5
+        {"t": 7.0, "name": "i", "flag": True, "count": 7},
+        {"t": np.array([8.0, 9.0, 10.0, 11.0, 12.0]), "name": np.array(list("jklmn"), dtype=object),
+         "flag": np.zeros(5, dtype=bool), "count": np.arange(8, 13)},  # 6 rows: group of 6
+        {"t": 13.0, "name": "o", "flag": True, "count": 13},  # closed: group of 1
+    ]  # fmt: skip
+    for row in rows:
+        w.append(row)
+    w.close()
+    expected = pd.DataFrame(
+        {
+            "t": [0.0, np.nan, 0.2, 1.0, 2.0, 3.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 11.0, 12.0, 13.0],
+            "name": [*"a", None, *"cdefghijklmno"],
+            "flag": [True, False, False, True, False, True, True, False, True, *[False] * 5, True],
+            "count": [1, 2, 3, 4, 4, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13],
+        }
+    )
+    parquet = pq.ParquetFile(tmp_path / "mixed.parquet")
+    sizes = [parquet.metadata.row_group(i).num_rows for i in range(parquet.num_row_groups)]
+    assert sizes == [3, 5, 6, 1]
+    got = pd.read_parquet(tmp_path / "mixed.parquet")
+    assert got["t"].isna().tolist() == expected["t"].isna().tolist()
+    assert got["name"].isna().tolist() == expected["name"].isna().tolist()
+    pd.testing.assert_frame_equal(got, expected)
+    csv = pd.read_csv(tmp_path / "mixed.csv")
+    pd.testing.assert_frame_equal(csv, expected)
