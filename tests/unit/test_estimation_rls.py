@@ -63,10 +63,11 @@ def test_update_is_batch_least_squares_with_a_forgotten_prior(blocks, forgetting
     assert omega_prior == pytest.approx(prior, rel=1e-9)
 
 
-def test_information_memory_keeps_about_m_units():
-    k = UNBOUNDED._replace(memory=1000.0)
+@pytest.mark.parametrize("memory", [1.0, 1000.0])
+def test_information_memory_keeps_about_m_units(memory):
+    k = UNBOUNDED._replace(memory=memory)
     _, p, _, _ = run_blocks(1.0, 1e2, 1.0, 1e-2, [(10.0, 10.0)] * 5000, 1.0, k)
-    assert 1.0 / p == pytest.approx(1000.0 + 10.0, rel=1e-6)  # Ω = M + I at the fixed point
+    assert 1.0 / p == pytest.approx(memory + 10.0, rel=1e-6)  # Ω = M + I at the fixed point
 
 
 def test_unused_blocks_and_alarms():
@@ -205,6 +206,11 @@ def test_shared_information_leaves_the_prior_and_estimate_puts_it_back():
     np.testing.assert_allclose([theta[0], p[0]], [3.0, 0.02], rtol=1e-12)
     whole = rls.shared_information(RlsBank(bank.theta, bank.p))
     np.testing.assert_allclose(whole, [[50.0], [150.0]])
+    bank = bank._replace(theta_prior=np.array([2.5]))  # q = θ̂/P − ω_p·θ_p with θ_p ≠ 1
+    omega, q = rls.shared_information(bank)
+    assert q[0] == pytest.approx(150.0 - 0.025)
+    theta, p = rls.estimate(bank.theta_prior, bank.omega_prior, omega, q, k)
+    np.testing.assert_allclose([theta[0], p[0]], [3.0, 0.02], rtol=1e-12)
 
 
 def test_compiled_functions_match_the_numpy_references():
@@ -288,6 +294,7 @@ def test_normalised_scores_are_the_formulas_of_the_module():
     score, noise = cross - theta * info, info * (1 + info * p)
     assert zeta == pytest.approx(score / math.sqrt(scale * noise + (info * 0.1 * theta) ** 2))
     assert zeta_noise == pytest.approx(score / math.sqrt(noise), rel=1e-12)
+    assert rls.normalised_scores(cross, info, theta, p, scale, False, k) == (0.0, 0.0)  # unused
 
 
 def test_after_an_alarm_both_cusum_sums_restart_at_zero():
