@@ -344,6 +344,12 @@ def test_past_p_min_prior_and_data_are_scaled_down_together():
     assert p == pytest.approx(k.p_min, rel=1e-12)
     assert omega_prior == pytest.approx(1.0 / (k.p_min * total), rel=1e-12)
     assert theta == pytest.approx((1.0 * 1.0 + (2.0 * 2.0 - 1.0) + 3000.0) / total, rel=1e-12)
+    # the same with a whole information below 1 (P_min above 1): scaled by 1/(P_min·total) too
+    k = constants(memory=0.0, p_min=4.0, p0=8.0, p_max=100.0)
+    _, p, _, omega_prior = rls.update(2.0, 5.0, 1.0, 0.1, 0.4, 1.0, True, False, 1.0, k)
+    total = 0.1 + (0.2 - 0.1) + 0.4
+    assert p == pytest.approx(k.p_min, rel=1e-12)
+    assert omega_prior == pytest.approx(0.1 / (k.p_min * total), rel=1e-12)
 
 
 def test_noise_free_sensors_get_the_noise_floor():
@@ -373,3 +379,8 @@ def test_the_slip_variance_is_scaled_by_the_filter_s_white_gain():
     gain = lspi.LspiConstants.of(exp.estimator, exp.tyre, H).white_gain
     assert gain != pytest.approx(1.0)
     assert filtered.slip_var == pytest.approx(gain * 4e-6, rel=1e-12)
+    # and the covariance term ρ·(g·σ_ε² − c_εμ), g = σ1 + σ2, with a non-zero c_εμ
+    k = lspi.LspiConstants.of(exp.estimator, exp.tyre, H)
+    got = RlsConstants.of(exp.estimator, exp.tyre, k, (4e-6, 1.5e-6), 0.05)
+    g = exp.tyre.sigma1 + exp.tyre.sigma2
+    assert got.slip_cov == pytest.approx(gain * (g * 4e-6 - 1.5e-6), rel=1e-12)
