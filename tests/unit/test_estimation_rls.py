@@ -322,6 +322,10 @@ def test_without_information_the_covariance_is_its_maximum():
     k = constants(p_max=50.0)
     _, p = rls.estimate(2.0, 1e-9, 0.0, 0.0, k)
     assert p == pytest.approx(k.p_max, rel=1e-12)
+    # information form θ̂ = P·z, z = ω_p·θ_p + q: with too little information (0.003 < 1/P_max)
+    # the projected P = P_max scales z, so θ̂ moves towards θ1 rather than to z's ratio (10)
+    theta, p = rls.estimate(10.0, 0.001, 0.002, 0.02, k)
+    assert p == pytest.approx(k.p_max) and theta == pytest.approx(50.0 * (0.01 + 0.02))
 
 
 def test_a_scores_square_enters_the_residual_scale_at_most_nine_times_it():
