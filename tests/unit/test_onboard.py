@@ -259,6 +259,9 @@ def test_standard_deviation_covers_the_error_and_follows_the_residuals():
         scale = last["scale_num"] / last["scale_den"]
         assert np.median(scale) == pytest.approx(optimism, rel=0.5)
     assert np.all(history[0]["theta_local_sd"] > 1.0)  # the prior: sd ≈ √P0
+    # κ starts at 1 with the weight of 10 blocks (model.md §11, uncertainty)
+    rows = Onboard(exp).new_rows(np.full(3, 20.0), 1.0)
+    np.testing.assert_array_equal([rows.scale_num, rows.scale_den], np.full((2, 3), 10.0))
 
 
 def test_step_sums_are_the_used_block():
