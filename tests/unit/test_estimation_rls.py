@@ -63,11 +63,11 @@ def test_update_is_batch_least_squares_with_a_forgotten_prior(blocks, forgetting
     assert omega_prior == pytest.approx(prior, rel=1e-9)
 
 
-@pytest.mark.parametrize("memory", [1.0, 1000.0])
-def test_information_memory_keeps_about_m_units(memory):
+@pytest.mark.parametrize(("memory", "info"), [(1.0, 10.0), (1000.0, 10.0), (1.0, 0.5)])
+def test_information_memory_keeps_about_m_units(memory, info):
     k = UNBOUNDED._replace(memory=memory)
-    _, p, _, _ = run_blocks(1.0, 1e2, 1.0, 1e-2, [(10.0, 10.0)] * 5000, 1.0, k)
-    assert 1.0 / p == pytest.approx(memory + 10.0, rel=1e-6)  # Ω = M + I at the fixed point
+    _, p, _, _ = run_blocks(1.0, 1e2, 1.0, 1e-2, [(info, info)] * 5000, 1.0, k)
+    assert 1.0 / p == pytest.approx(memory + info, rel=1e-6)  # Ω = M + I at the fixed point
 
 
 def test_unused_blocks_and_alarms():
@@ -295,6 +295,15 @@ def test_normalised_scores_are_the_formulas_of_the_module():
     assert zeta == pytest.approx(score / math.sqrt(scale * noise + (info * 0.1 * theta) ** 2))
     assert zeta_noise == pytest.approx(score / math.sqrt(noise), rel=1e-12)
     assert rls.normalised_scores(cross, info, theta, p, scale, False, k) == (0.0, 0.0)  # unused
+
+
+def test_a_cusum_sum_exactly_at_the_threshold_does_not_alarm():
+    """An alarm needs g⁺ > H or g⁻ > H: at H itself neither side alarms, just above it both do."""
+    k = constants()
+    h, drift = k.cusum_threshold, k.cusum_drift
+    alarm = [rls.cusum(h, 0.0, drift + above, True, k)[2] for above in (0.0, 1e-9)]
+    alarm += [rls.cusum(0.0, h, -drift - above, True, k)[2] for above in (0.0, 1e-9)]
+    assert alarm == [False, True, False, True]
 
 
 def test_after_an_alarm_both_cusum_sums_restart_at_zero():
