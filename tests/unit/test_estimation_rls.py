@@ -70,6 +70,13 @@ def test_information_memory_keeps_about_m_units(memory, info):
     assert 1.0 / p == pytest.approx(memory + info, rel=1e-6)  # Ω = M + I at the fixed point
 
 
+def test_a_prior_weight_outside_zero_to_the_whole_information_is_clipped_into_it():
+    k = constants()
+    for weight, within in ((-0.5, 0.0), (3.0, 2.0)):  # the whole information 1/P = 2
+        got = rls.update(2.0, 0.5, 1.0, weight, 50.0, 120.0, True, False, 0.9, k)
+        assert got == rls.update(2.0, 0.5, 1.0, within, 50.0, 120.0, True, False, 0.9, k)
+
+
 def test_unused_blocks_and_alarms():
     k = constants()
     held = rls.update(2.0, 0.5, 1.0, 0.01, 50.0, 500.0, False, False, 0.9, k)
@@ -316,8 +323,8 @@ def test_after_an_alarm_both_cusum_sums_restart_at_zero():
 
 def test_samples_at_or_below_phi_min_and_at_zero_slip_carry_nothing():
     k = constants(phi_min=0.1, slip_cov=1e-3)
-    for moment in rls.sample_moments(0.3, 0.05, 1.0, 0.01, k):  # |φ| ≤ φ_min: left out
-        assert moment == 0.0
+    for phi in (0.05, 0.1, -0.1):  # |φ| ≤ φ_min: left out
+        assert rls.sample_moments(0.3, phi, 1.0, 0.01, k) == (0.0,) * 5
     *_, b, _ = rls.sample_moments(0.3, 0.5, 1.0, 0.0, k)  # vr = 0: no sign, no slip bias
     assert b == 0.0
 
