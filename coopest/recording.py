@@ -199,35 +199,34 @@ class TableWriter:
 
     def append(self, columns: Mapping[str, Any]) -> None:
         """Add rows; `columns` maps every schema field to an array (or a scalar broadcast)."""
-        n = max((np.size(v) for v in columns.values() if np.ndim(v) > 0), default=None)
+        values = [columns[f.name] for f in self.schema]
+        n = max((np.size(v) for v in values if np.ndim(v) > 0), default=None)
         if n is None:  # one row
-            self._rows.append([columns[f.name] for f in self.schema])
+            self._rows.append(values)
+            rows = 1
         else:
             self._convert_rows()
-            arrays = []
-            for f in self.schema:
-                v = columns[f.name]
-                if np.ndim(v) == 0:
-                    v = [v] * n
-                arrays.append(pa.array(v, type=f.type, from_pandas=True))
-            batch = pa.RecordBatch.from_arrays(arrays, schema=self.schema)
+            batch = self._batch([v if np.ndim(v) > 0 else [v] * n for v in values])
             if not batch.num_rows:
                 return
             self._pending.append(batch)
+            rows = batch.num_rows
         self._appends += 1
-        self._pending_rows += n or 1
+        self._pending_rows += rows
         if self._pending_rows >= self.rows_per_group or self._appends >= self.batches_per_group:
             self.flush()
 
+    def _batch(self, columns: list[Any]) -> pa.RecordBatch:
+        """A batch of the schema's columns, in its order (NaN and None as nulls)."""
+        arrays = [pa.array(v, type=f.type, from_pandas=True)
+                  for f, v in zip(self.schema, columns, strict=True)]  # fmt: skip
+        return pa.RecordBatch.from_arrays(arrays, schema=self.schema)
+
     def _convert_rows(self) -> None:
         """The one-row appends kept as Python values become one batch, in their place."""
-        if not self._rows:
-            return
-        columns = zip(*self._rows, strict=True)
-        arrays = [pa.array(list(v), type=f.type, from_pandas=True)
-                  for f, v in zip(self.schema, columns, strict=True)]  # fmt: skip
-        self._pending.append(pa.RecordBatch.from_arrays(arrays, schema=self.schema))
-        self._rows.clear()
+        if self._rows:
+            self._pending.append(self._batch([list(v) for v in zip(*self._rows, strict=True)]))
+            self._rows.clear()
 
     def flush(self) -> None:
         self._convert_rows()

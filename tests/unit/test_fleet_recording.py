@@ -160,9 +160,6 @@ def test_one_row_and_batch_appends_keep_their_order_values_and_row_groups(tmp_pa
     parquet = pq.ParquetFile(tmp_path / "mixed.parquet")
     sizes = [parquet.metadata.row_group(i).num_rows for i in range(parquet.num_row_groups)]
     assert sizes == [3, 5, 6, 1]
-    got = pd.read_parquet(tmp_path / "mixed.parquet")
-    assert got["t"].isna().tolist() == expected["t"].isna().tolist()
-    assert got["name"].isna().tolist() == expected["name"].isna().tolist()
-    pd.testing.assert_frame_equal(got, expected)
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "mixed.parquet"), expected)
     csv = pd.read_csv(tmp_path / "mixed.csv")
     pd.testing.assert_frame_equal(csv, expected)
