@@ -70,7 +70,7 @@ from coopest.mapping.entries import (
 from coopest.mapping.inputs import ENTRY_BYTES, HEADER_BYTES, Knowledge, MapConstants
 from coopest.mapping.store import Store
 from coopest.mapping.table import map_rows
-from coopest.network.graph import connected_components
+from coopest.network.graph import link_components
 
 if TYPE_CHECKING:
     from coopest.config import Experiment
@@ -173,7 +173,10 @@ class _Outbox:
             parts.append(take(e, where[mine] - offset))
             at.append(mine)
             offset += len(vid)
-        return take(concat(parts), np.argsort(np.concatenate(at)))
+        gathered = np.concatenate(at)  # a permutation of the positions in `where`
+        back = np.empty_like(gathered)
+        back[gathered] = np.arange(len(gathered))
+        return take(concat(parts), back)
 
 
 class MapScheme:
@@ -416,7 +419,7 @@ class MapScheme:
             sent = concat([self._open_visits(fresh, rows), take(self.store.entries, row)])
             vid = np.concatenate([self._vids(len(fresh)), self.store.vid[row]])
             # by sender, the fresh entry first, then in the order chosen
-            order = np.argsort(sender * len(sender) + np.arange(len(sender)))
+            order = np.argsort(sender, kind="stable")
             sender, vid, sent = sender[order], vid[order], take(sent, order)
             count = np.bincount(sender, minlength=n)
         self._outbox.add(t, ids[sender], vid, sent)
@@ -559,15 +562,12 @@ class MapScheme:
 
         n = links.n
         rec = links.received
-        degree = np.bincount(rec.dst, minlength=n)  # the reception is sorted by (dst, src)
-        indptr = np.concatenate([[0], np.cumsum(degree)])
-        graph = sp.csr_matrix((np.ones(len(rec)), rec.src, indptr), shape=(n, n))
-        count, labels = connected_components(graph)
+        count, labels = link_components(n, rec.src, rec.dst)
         return RoundResult(
             t=float(t),
             links=links,
             weights=sp.identity(n, format="csr"),
-            degree=degree,
+            degree=np.bincount(rec.dst, minlength=n),
             components=count,
             labels=labels,
             disagreement=disagreement(self.estimate(rows), labels),

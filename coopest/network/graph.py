@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
@@ -129,6 +130,16 @@ def connected_components(adjacency: sp.spmatrix) -> tuple[int, np.ndarray]:
     return int(count), labels
 
 
+def link_components(n: int, src: np.ndarray, dst: np.ndarray) -> tuple[int, np.ndarray]:
+    """`connected_components` of the graph over n vertices whose edges are the links
+    src_k — dst_k (either direction, repeats allowed), by union–find over the links without
+    building the matrix; labels numbered as scipy's: in the order of each component's lowest
+    vertex."""
+    labels = np.empty(n, dtype=np.int32)
+    count = _union_find(np.asarray(src, dtype=np.int64), np.asarray(dst, dtype=np.int64), labels)
+    return int(count), labels
+
+
 # --------------------------------------------------------------------------------------------
 
 
@@ -148,17 +159,62 @@ def _unique_pairs(n: int, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.
 
 def _adjacency_from_pairs(n: int, a: np.ndarray, b: np.ndarray) -> sp.csr_matrix:
     """Canonical symmetric 0/1 CSR adjacency of undirected pairs (a_k, b_k), a_k ≠ b_k, each
-    pair given once. Entries are sorted by (row, column) with two stable counting sorts
-    (linear time), which is cheaper than a comparison sort of the pair keys."""
+    pair given once (`_sorted_adjacency`: linear time)."""
     m = len(a)
-    small = np.int16 if n <= np.iinfo(np.int16).max else np.int32  # int16: numpy radix sort
-    rows = np.empty(2 * m, dtype=small)
-    cols = np.empty(2 * m, dtype=small)
-    rows[:m], rows[m:] = a, b
-    cols[:m], cols[m:] = b, a
-    order = np.argsort(cols, kind="stable")
-    order = order[np.argsort(rows[order], kind="stable")]
-    indptr = np.zeros(n + 1, dtype=np.int32 if 2 * m < 2**31 else np.int64)
-    np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
-    indices = cols[order].astype(indptr.dtype)
+    index = np.int32 if 2 * m < 2**31 else np.int64
+    indptr, indices = np.zeros(n + 1, dtype=index), np.empty(2 * m, dtype=index)
+    _sorted_adjacency(np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64), indptr, indices)
     return sp.csr_matrix((np.ones(2 * m), indices, indptr), shape=(n, n))
+
+
+@numba.njit(cache=True)
+def _sorted_adjacency(a, b, indptr, indices) -> None:
+    """Fill the CSR `indptr`, `indices` of the symmetric adjacency of the pairs (a_k, b_k),
+    columns ascending within each row, in two linear passes: each vertex's neighbours in any
+    order, then every vertex v, in ascending order, written into the rows of its neighbours
+    (the graph is symmetric: the rows holding v are v's neighbours)."""
+    n = len(indptr) - 1
+    for k in range(len(a)):
+        indptr[a[k] + 1] += 1
+        indptr[b[k] + 1] += 1
+    for v in range(n):
+        indptr[v + 1] += indptr[v]
+    neighbours = np.empty(len(indices), dtype=np.int64)
+    fill = indptr[:-1].copy()
+    for k in range(len(a)):
+        neighbours[fill[a[k]]] = b[k]
+        fill[a[k]] += 1
+        neighbours[fill[b[k]]] = a[k]
+        fill[b[k]] += 1
+    fill[:] = indptr[:-1]
+    for v in range(n):
+        for j in range(indptr[v], indptr[v + 1]):
+            u = neighbours[j]
+            indices[fill[u]] = v
+            fill[u] += 1
+
+
+@numba.njit(cache=True)
+def _union_find(src, dst, labels) -> int:
+    """Component labels of the links' graph into `labels` (scipy's numbering: by lowest
+    vertex); returns their number."""
+    n = len(labels)
+    parent = np.arange(n)
+    for k in range(len(src)):
+        i, j = src[k], dst[k]
+        while parent[i] != i:  # path halving
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        while parent[j] != j:
+            parent[j] = parent[parent[j]]
+            j = parent[j]
+        if i != j:
+            parent[max(i, j)] = min(i, j)  # a component's root is its lowest vertex
+    count = 0
+    for v in range(n):
+        if parent[v] == v:
+            labels[v] = count
+            count += 1
+        else:
+            labels[v] = labels[parent[v]]
+    return count

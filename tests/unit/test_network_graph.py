@@ -6,9 +6,11 @@ import itertools
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from scipy.sparse import csgraph
 
 from coopest.network import range_graph
 from coopest.network.graph import (
@@ -17,6 +19,7 @@ from coopest.network.graph import (
     directed_links,
     edge_list_graph,
     fixed_topology,
+    link_components,
     path_graph,
     range_links,
     ring_lattice,
@@ -159,6 +162,27 @@ def test_connected_components_against_union_find():
     assert count == len(set(roots))
     for i, j in itertools.combinations(range(60), 2):
         assert (labels[i] == labels[j]) == (roots[i] == roots[j])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_link_components_are_scipys_components_of_the_links_either_way(seed):
+    """One-way links, repeats, isolated vertices: the same count and the same labels as
+    scipy's components of the undirected graph of the links."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 300))
+    m = int(rng.integers(0, 2 * n))
+    src, dst = rng.integers(0, n, m), rng.integers(0, n, m)
+    graph = sp.csr_matrix((np.ones(m), (dst, src)), shape=(n, n))
+    expected_count, expected = csgraph.connected_components(graph, directed=False)
+    count, labels = link_components(n, src, dst)
+    assert count == expected_count
+    np.testing.assert_array_equal(labels, expected)
+
+
+def test_link_components_of_no_vertex_and_of_no_link():
+    for n in (0, 4):
+        count, labels = link_components(n, np.empty(0), np.empty(0))
+        assert count == n and labels.tolist() == list(range(n))
 
 
 def test_directed_links_need_one_position_per_vertex():
