@@ -2,7 +2,7 @@
 
 A cell is one int64, packed so that sorting the ids sorts by edge, then bin, then lane: the
 cells of one edge between two bins are one contiguous range of sorted ids, whatever the lanes
-(`bin_range`), which is how the cells ahead of a vehicle are found.
+(`route_cells`), which is how the cells ahead of a vehicle are found.
 
     cell = edge · 2⁴⁰ + bin · 2⁸ + (lane + 1)        lane + 1 = 0: the lanes of the edge merged
 
@@ -11,6 +11,7 @@ Junction (internal) lanes are not mapped: a vehicle there, or on no lane, is in 
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 NO_CELL = -1
@@ -66,14 +67,6 @@ def cell_lane(cell: np.ndarray) -> np.ndarray:
     return (np.asarray(cell, dtype=np.int64) & ((1 << _LANE_BITS) - 1)) - 1
 
 
-def bin_range(edge: np.ndarray, first_bin: np.ndarray, last_bin: np.ndarray) -> tuple:
-    """[low, high) of the sorted cell ids on `edge` with first_bin ≤ bin ≤ last_bin (any lane)."""
-    edge = np.asarray(edge, dtype=np.int64) << _EDGE_SHIFT
-    low = edge | (np.asarray(first_bin, dtype=np.int64) << _LANE_BITS)
-    high = edge | ((np.asarray(last_bin, dtype=np.int64) + 1) << _LANE_BITS)
-    return low, high
-
-
 def cell_bounds(
     cell: np.ndarray, cell_length_m: float, edge_length: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -116,14 +109,46 @@ def route_cells(
     on any lane: those starting within (0, preview_m] of the vehicle, and with `current` also
     the cell it is in (every cell that ends ahead of it). The route is a CSR of upcoming edges
     with their start distances from the vehicle (coopest.consensus.inputs.Places).
-    Returns (vehicle, index into sorted_cells, distance [m] to the cell's start)."""
-    route_start = np.asarray(route_start, dtype=float)
-    vehicle = np.repeat(np.arange(len(route_indptr) - 1), np.diff(route_indptr))
-    behind = -route_start / cell_length_m  # the vehicle's position in bins along the edge
-    first = np.maximum(np.floor(behind) + (0 if current else 1), 0)
-    last = np.minimum(np.floor((preview_m - route_start) / cell_length_m), (1 << _BIN_BITS) - 2)
-    some = last >= first
-    low, high = bin_range(route_edge[some], first[some], last[some])
-    index, which = ranges(np.searchsorted(sorted_cells, low), np.searchsorted(sorted_cells, high))
-    distance = route_start[some][which] + cell_bin(sorted_cells[index]) * cell_length_m
-    return vehicle[some][which], index, distance
+    Returns (vehicle, index into sorted_cells, distance [m] to the cell's start), grouped by
+    vehicle."""
+    return _route_cells(
+        np.asarray(route_indptr, dtype=np.int64),
+        np.asarray(route_edge, dtype=np.int64),
+        np.asarray(route_start, dtype=float),
+        np.asarray(sorted_cells, dtype=np.int64),
+        float(cell_length_m),
+        float(preview_m),
+        bool(current),
+    )
+
+
+@numba.njit(cache=True)
+def _route_cells(indptr, edge, start, sorted_cells, cell_length_m, preview_m, current):
+    """route_cells in two passes over the route edges: each edge's range of sorted cells
+    between its first and last bin in reach (a contiguous range of the sorted ids, whatever
+    the lanes: module docstring), then the pairs."""
+    low = np.zeros(len(edge), dtype=np.int64)
+    high = np.zeros(len(edge), dtype=np.int64)
+    for j in range(len(edge)):
+        behind = -start[j] / cell_length_m  # the vehicle's position in bins along the edge
+        first = max(np.floor(behind) + (0.0 if current else 1.0), 0.0)
+        last = min(np.floor((preview_m - start[j]) / cell_length_m), (1 << _BIN_BITS) - 2.0)
+        if last >= first:
+            key = edge[j] << _EDGE_SHIFT
+            low[j] = np.searchsorted(sorted_cells, key | (np.int64(first) << _LANE_BITS))
+            high[j] = np.searchsorted(sorted_cells, key | ((np.int64(last) + 1) << _LANE_BITS))
+    total = 0
+    for j in range(len(edge)):
+        total += high[j] - low[j]
+    vehicle = np.empty(total, dtype=np.int64)
+    index = np.empty(total, dtype=np.int64)
+    distance = np.empty(total)
+    k = 0
+    for i in range(len(indptr) - 1):
+        for j in range(indptr[i], indptr[i + 1]):
+            for at in range(low[j], high[j]):
+                vehicle[k], index[k] = i, at
+                bin_ = (sorted_cells[at] >> _LANE_BITS) & ((1 << _BIN_BITS) - 1)
+                distance[k] = start[j] + bin_ * cell_length_m
+                k += 1
+    return vehicle, index, distance

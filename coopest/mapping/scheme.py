@@ -50,6 +50,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, NamedTuple
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 
@@ -689,38 +690,28 @@ class MapScheme:
         rows.theta[...] = np.where(use_map, np.clip(theta, k.theta_min, k.theta_max),
                                    rows.theta_local)  # fmt: skip
         rows.theta_sd[...] = np.where(use_map, sd, rows.theta_local_sd)
-        rows.mu_ahead[...], rows.ahead_m[...] = self._ahead(rows, self.store.decay_factor(self._t))
+        rows.mu_ahead[...], rows.ahead_m[...] = self._ahead(rows)
         self._stale = False
 
-    def _cells_ahead(self, rows: MapRows, decay: float):
-        """Every (vehicle, cell) pair on the vehicles' routes ahead: the vehicle, the distance
-        to the cell [m], its fused μ̂ (inf where not known), and where each vehicle's pairs
-        start (`starts`, with `some`: it has pairs)."""
+    def _lowest_ahead(self, rows: MapRows, mu_below: float) -> tuple[np.ndarray, ...]:
+        """Of the known cells on each vehicle's route ahead (`route_cells`): the lowest fused
+        μ̂ and the nearest distance [m] at it, and among those with μ̂ < mu_below the nearest
+        distance and the lowest μ̂ at it (inf where there is none)."""
         k, store, places = self.k, self.store, self._places
-        n = len(rows.holder)
         cells, columns = store.sorted_cells()
         vehicle, index, distance = route_cells(
             places.route_indptr, places.route_edge, places.route_start, cells,
             k.cell_length_m, k.preview_m, current=False,
         )  # fmt: skip
-        sums = store.cell_sums(rows.slot[vehicle], columns[index])[0]
-        w = sums[:, 1]
-        theta = sums[:, 2] / np.where(w > 0, w, 1.0)
-        known = (decay * sums[:, 0] > k.min_information) & (w > 0)
-        mu = np.where(known, k.mu_s / np.clip(theta, k.theta_min, k.theta_max), np.inf)
-        starts = np.searchsorted(vehicle, np.arange(n))  # pairs come grouped by vehicle
-        some = starts < np.append(starts[1:], len(vehicle))
-        return vehicle, distance, mu, starts, some
+        sums, _, row = store.fused_rows(rows.slot[vehicle], columns[index])
+        return _lowest_cells(
+            len(rows.holder), vehicle, distance, sums, row, store.decay_factor(self._t),
+            k.min_information, k.mu_s, k.theta_min, k.theta_max, mu_below,
+        )  # fmt: skip
 
-    def _ahead(self, rows: MapRows, decay: float) -> tuple[np.ndarray, np.ndarray]:
+    def _ahead(self, rows: MapRows) -> tuple[np.ndarray, np.ndarray]:
         """(mu_ahead, ahead_m) of every vehicle (module docstring)."""
-        n = len(rows.holder)
-        vehicle, distance, mu, starts, some = self._cells_ahead(rows, decay)
-        lowest = np.full(n, np.inf)
-        lowest[some] = np.minimum.reduceat(mu, starts[some])
-        at_lowest = np.isfinite(mu) & (mu == lowest[vehicle])
-        nearest = np.full(n, np.inf)
-        nearest[some] = np.minimum.reduceat(np.where(at_lowest, distance, np.inf), starts[some])
+        lowest, nearest, _, _ = self._lowest_ahead(rows, -np.inf)
         found = np.isfinite(lowest)
         return np.where(found, lowest, np.nan), np.where(found, nearest, np.nan)
 
@@ -731,14 +722,29 @@ class MapScheme:
         n = len(rows.holder)
         if self._places is None or not n:
             return np.full(n, np.nan), np.full(n, np.nan)
-        vehicle, distance, mu, starts, some = self._cells_ahead(
-            rows, self.store.decay_factor(self._t)
-        )
-        low = mu < mu_below
-        nearest = np.full(n, np.inf)
-        nearest[some] = np.minimum.reduceat(np.where(low, distance, np.inf), starts[some])
-        at_nearest = low & (distance == nearest[vehicle])
-        mu_first = np.full(n, np.inf)
-        mu_first[some] = np.minimum.reduceat(np.where(at_nearest, mu, np.inf), starts[some])
+        _, _, nearest, mu_first = self._lowest_ahead(rows, mu_below)
         found = np.isfinite(nearest)
         return np.where(found, mu_first, np.nan), np.where(found, nearest, np.nan)
+
+
+@numba.njit(cache=True)
+def _lowest_cells(
+    n, vehicle, distance, sums, row, decay, min_information, mu_s, theta_min, theta_max, mu_below
+):
+    """MapScheme._lowest_ahead over the (vehicle, cell) pairs, reading each pair's fused sums
+    (Σw·A, Σw·ω, Σw·ωθ) at sums[row] (row −1: a cell the vehicle does not hold): a cell is
+    known when its decayed information exceeds min_information and an entry weighs, and
+    μ̂ = μ_s/clip(θ̂) with θ̂ = Σw·ωθ / Σw·ω (model.md §12)."""
+    lowest, at_lowest = np.full(n, np.inf), np.full(n, np.inf)
+    nearest, at_nearest = np.full(n, np.inf), np.full(n, np.inf)
+    for k in range(len(vehicle)):
+        r = row[k]
+        if r < 0 or not (sums[r, 1] > 0 and decay * sums[r, 0] > min_information):
+            continue
+        mu = mu_s / min(max(sums[r, 2] / sums[r, 1], theta_min), theta_max)
+        i, d = vehicle[k], distance[k]
+        if mu < lowest[i] or (mu == lowest[i] and d < at_lowest[i]):
+            lowest[i], at_lowest[i] = mu, d
+        if mu < mu_below and (d < nearest[i] or (d == nearest[i] and mu < at_nearest[i])):
+            nearest[i], at_nearest[i] = d, mu
+    return lowest, at_lowest, nearest, at_nearest

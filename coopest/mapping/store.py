@@ -873,25 +873,38 @@ class Store:
         """((k, STATS) fused sums, (k,) entries that weigh) of holder slots[i] in cell column
         columns[i] (zeros for -1), as `fused` gives them; with trimming only these pairs'
         robust sums are computed again (a pair nobody reads waits)."""
+        if not len(self.cells):
+            return np.zeros((len(columns), STATS)), np.zeros(len(columns), dtype=np.int64)
+        sums_table, weighing_table, row = self.fused_rows(slots, columns)
+        known = row >= 0
+        at = np.where(known, row, 0)
+        # gathered through one flat index with np.take, ≈ 4× faster than a pair of index arrays
+        sums = np.take(sums_table, at, axis=0)[:, :STATS]
+        weighing = np.take(weighing_table, at).astype(np.int64)
+        sums[~known], weighing[~known] = 0.0, 0
+        return sums, weighing
+
+    def fused_rows(
+        self, slots: np.ndarray, columns: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where `cell_sums` reads, without gathering: a table of fused sums (rows, ≥ STATS),
+        a table of entries that weigh (rows,), and the row of each pair (slots[i], columns[i])
+        in both (-1 where columns[i] is -1)."""
         slots, columns = np.asarray(slots, dtype=np.int64), np.asarray(columns, dtype=np.int64)
         known = columns >= 0
         column = np.where(known, columns, 0)
-        if not len(self.cells):
-            return np.zeros((len(columns), STATS)), np.zeros(len(columns), dtype=np.int64)
-        # gathered through one flat index with np.take, ≈ 4× faster than a pair of index arrays
         if not self.trim:
-            flat = slots * self._columns_room + column
-            sums = np.take(self.sums.reshape(-1, STATS), flat, axis=0)
-            weighing = np.take(self._cells["weighing"].reshape(-1), flat).astype(np.int64)
+            sums_table = self.sums.reshape(-1, STATS)
+            weighing_table = self._cells["weighing"].reshape(-1)
+            row = slots * self._columns_room + column
         else:
             r, p = self._arrays()
             _settle_pairs(r, p, slots, columns, self.t_ref, self.half_life_s, self.trim)
             robust = self._cells["robust"]
-            flat = column * robust.shape[1] + slots
-            robust = np.take(robust.reshape(-1, ROBUST_SUMS), flat, axis=0)
-            sums, weighing = robust[:, :STATS], robust[:, STATS].astype(np.int64)
-        sums[~known], weighing[~known] = 0.0, 0
-        return sums, weighing
+            sums_table = robust.reshape(-1, ROBUST_SUMS)
+            weighing_table = sums_table[:, STATS]
+            row = column * robust.shape[1] + slots
+        return sums_table, weighing_table, np.where(known, row, -1)
 
     def claim_evidence(
         self, slots: np.ndarray, columns: np.ndarray, sources: np.ndarray, t: float
