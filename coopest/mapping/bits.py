@@ -4,9 +4,10 @@ thousand vehicles affordable (a beacon's entries reach all of its receivers in a
 
 The numpy functions work on many sets at once; `lowest` and `position` are for the compiled
 kernels (`first_members` here, coopest.mapping.store), which walk the members of a set;
-`missing` and `remove` are compiled because the beacon applies them to every waiting row each
-step, where numpy's gathered copies cost more than the work (a plain numpy expression in each
-docstring, which the tests compare them with)."""
+`missing`, `remove` and `unions` are compiled because the beacon round applies them to every
+waiting row or every version delivered each step, where numpy's gathered copies cost more
+than the work (a plain numpy expression in each docstring, which the tests compare them
+with)."""
 
 from __future__ import annotations
 
@@ -114,6 +115,21 @@ def missing(
             kept[n] = row
             n += 1
     return kept[:n], out[:n]
+
+
+@numba.njit(cache=True)
+def unions(words: np.ndarray, rows: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """(len(starts), width) bitsets: set g is the union of the sets words[rows[k]] for k in
+    starts[g] … starts[g + 1] − 1 (the last group to the end of `rows`; `starts` increasing,
+    from 0): ``np.bitwise_or.reduceat(words[rows], starts)``."""
+    width = words.shape[1]
+    out = np.zeros((len(starts), width), dtype=np.uint64)
+    for g in range(len(starts)):
+        end = starts[g + 1] if g + 1 < len(starts) else len(rows)
+        for k in range(starts[g], end):
+            for w in range(width):
+                out[g, w] |= words[rows[k], w]
+    return out
 
 
 @numba.njit(cache=True)

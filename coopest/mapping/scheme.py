@@ -543,13 +543,11 @@ class MapScheme:
             heard = bits.sets(of_link, rows.slot[received.dst], len(beacons), self.store.width)
             vid, where, which = self._outbox.of_beacons(beacons)
             if len(vid):
-                order = np.argsort(vid)
+                order = np.argsort(vid, kind="stable")
                 vid, which = vid[order], which[order]
                 first = np.flatnonzero(np.diff(vid, prepend=-1))
                 # receivers of each distinct version: OR over the beacons that carried it
-                # (word-major, where numpy's reduceat is fastest)
-                heard_by_word = np.ascontiguousarray(heard.T)[:, which]
-                receivers = np.bitwise_or.reduceat(heard_by_word, first, axis=1).T.copy()
+                receivers = bits.unions(heard, which, first)
                 sent = self._outbox.entries_at(where[order[first]])
                 self._deliver(sent, vid[first], receivers)
                 self._bound()

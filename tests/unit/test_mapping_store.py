@@ -338,8 +338,9 @@ def test_each_slot_takes_its_first_memberships_up_to_its_limit(rows, limits):
     st.data(),
 )
 def test_the_compiled_set_operations_are_their_numpy_expressions(rows, mask, data):
-    """bits.missing and bits.remove (the beacon's offers and store-carry-forward) against the
-    numpy expressions they replace, on repeated and unordered row indices."""
+    """bits.missing, bits.unions and bits.remove (the beacon's offers, the receivers of each
+    version delivered, store-carry-forward) against the numpy expressions they replace, on
+    repeated and unordered row indices."""
     words = np.array(rows, dtype=np.uint64)
     minus = words[::-1].copy()
     index = np.array(data.draw(st.lists(st.integers(0, len(rows) - 1))), dtype=np.int64)
@@ -347,6 +348,11 @@ def test_the_compiled_set_operations_are_their_numpy_expressions(rows, mask, dat
     kept, sets = bits.missing(words, minus, index)
     assert np.array_equal(kept, index[offers.any(axis=1)])
     assert np.array_equal(sets, offers[offers.any(axis=1)])
+    if len(index):
+        starts = np.unique(data.draw(st.lists(st.integers(0, len(index) - 1)))).astype(np.int64)
+        starts = np.union1d([0], starts)
+        expected_unions = np.bitwise_or.reduceat(words[index], starts)
+        assert np.array_equal(bits.unions(words, index, starts), expected_unions)
     mask = np.array(mask, dtype=np.uint64)
     expected = words.copy()
     expected[index] &= ~mask
