@@ -50,12 +50,9 @@ def directed_links(adjacency: sp.csr_matrix, positions: np.ndarray) -> DirectedL
     n = adjacency.shape[0]
     if len(positions) != n:
         raise ValueError(f"{len(positions)} positions for a graph of {n} vertices")
-    dst = np.repeat(np.arange(n), np.diff(adjacency.indptr))
-    src = adjacency.indices.astype(np.int64)
-    x, y = np.ascontiguousarray(positions.T)  # 1-D gathers are much cheaper than 2-D ones
-    dx = x[dst] - x[src]
-    dy = y[dst] - y[src]
-    return DirectedLinks(src=src, dst=dst, distance=np.sqrt(dx * dx + dy * dy))
+    x, y = np.ascontiguousarray(positions.T)
+    src, dst, distance = _links_of(adjacency.indptr, adjacency.indices, x, y)
+    return DirectedLinks(src=src, dst=dst, distance=distance)
 
 
 def range_links(positions: np.ndarray, radius: float) -> DirectedLinks:
@@ -192,6 +189,21 @@ def _sorted_adjacency(a, b, indptr, indices) -> None:
             u = neighbours[j]
             indices[fill[u]] = v
             fill[u] += 1
+
+
+@numba.njit(cache=True)
+def _links_of(indptr, indices, x, y):
+    """(src, dst, ‖p_dst − p_src‖) of every entry of a CSR adjacency, row (dst) by row."""
+    src = np.empty(len(indices), dtype=np.int64)
+    dst = np.empty(len(indices), dtype=np.int64)
+    distance = np.empty(len(indices))
+    for i in range(len(indptr) - 1):
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            src[k], dst[k] = j, i
+            dx, dy = x[i] - x[j], y[i] - y[j]
+            distance[k] = np.sqrt(dx * dx + dy * dy)
+    return src, dst, distance
 
 
 @numba.njit(cache=True)
