@@ -192,8 +192,8 @@ class MapScheme:
         self.beacon_bytes = np.empty(0)
         self._outbox = _Outbox()
         self._slot_holder = np.full(self.store.capacity, -1, dtype=np.int64)
-        self._holders = np.empty(0, dtype=np.int64)  # present holder ids, ascending
-        self._holder_slots = np.empty(0, dtype=np.int64)  # and their slots
+        self._slot_of_holder = np.empty(0, dtype=np.int64)  # by holder id (-1: not present)
+        self._present = 0  # vehicles at the last _sync
         self._next_holder = 0
         self._next_vid = 0
         self._next_beacon = 0
@@ -306,7 +306,7 @@ class MapScheme:
         in_use = int(np.count_nonzero(self._slot_holder >= 0))
         if (
             in_use == len(rows.slot)
-            and len(self._holders) == in_use
+            and self._present == in_use
             and rows.slot.min(initial=0) >= 0
         ):
             return  # nobody left (the fleet only drops rows) and nobody joined
@@ -325,17 +325,20 @@ class MapScheme:
                 free = np.flatnonzero(self._slot_holder < 0)
             rows.slot[joining] = free[: len(joining)]
             self._slot_holder[rows.slot[joining]] = rows.holder[joining]
-        order = np.argsort(rows.holder)
-        self._holders, self._holder_slots = rows.holder[order], rows.slot[order]
+        self._slot_of_holder = np.full(self._next_holder, -1, dtype=np.int64)
+        self._slot_of_holder[rows.holder] = rows.slot
+        self._present = len(rows.holder)
         if self.cloud is not None and len(gone):
             self.cloud.forget_sources(rows.holder)
 
     def _slots_of(self, holders: np.ndarray) -> np.ndarray:
         """Holder slot of each holder id (-1 when that vehicle is not present)."""
-        if not len(self._holders):
+        holders = np.asarray(holders, dtype=np.int64)
+        table = self._slot_of_holder
+        if not len(table):
             return np.full(len(holders), -1, dtype=np.int64)
-        at = np.minimum(np.searchsorted(self._holders, holders), len(self._holders) - 1)
-        return np.where(self._holders[at] == holders, self._holder_slots[at], -1)
+        known = (holders >= 0) & (holders < len(table))
+        return np.where(known, table[np.where(known, holders, 0)], -1)
 
     def _open_visits(self, index: np.ndarray, rows: MapRows) -> Entries:
         return entries(
