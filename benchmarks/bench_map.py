@@ -34,6 +34,10 @@ hour at 200 vehicles (5 %): ≈ 18 000 entries and ≈ 330 kB per vehicle from 6
 per-step figures above were measured with max_entries = 5 000; with 20 000 (25 December, one
 run, another job on the second core) map_ms_p50 = 17.5 ms at 1000 vehicles (beacon 4.8, round
 11.2, adapt 1.4), ≈ 1 000 entries per vehicle after the 80 s: the limit does not bind here.
+With the receivers of each version, the pairs ahead and the delivered graph's components
+compiled (25 December, busy machine, the default --dry-informative 0.05): the round ≈ 0.75×
+of the code before them, map_ms_p50 ≈ 13–15 ms at 1000 vehicles in quiet moments (beacon ≈ 5,
+round ≈ 7–8, adapt ≈ 1.6), radio ≈ 5 ms.
 """
 
 from __future__ import annotations

@@ -304,11 +304,7 @@ class MapScheme:
     def _sync(self, rows: MapRows) -> None:
         """Free the holder slots of vehicles that left; give joining vehicles a slot."""
         in_use = int(np.count_nonzero(self._slot_holder >= 0))
-        if (
-            in_use == len(rows.slot)
-            and self._present == in_use
-            and rows.slot.min(initial=0) >= 0
-        ):
+        if in_use == len(rows.slot) and self._present == in_use and rows.slot.min(initial=0) >= 0:
             return  # nobody left (the fleet only drops rows) and nobody joined
         present = rows.slot[rows.slot >= 0]
         gone = np.setdiff1d(np.flatnonzero(self._slot_holder >= 0), present)
