@@ -4,10 +4,10 @@ thousand vehicles affordable (a beacon's entries reach all of its receivers in a
 
 The numpy functions work on many sets at once; `lowest` and `position` are for the compiled
 kernels (`first_members` here, coopest.mapping.store), which walk the members of a set;
-`missing`, `remove` and `unions` are compiled because the beacon round applies them to every
-waiting row or every version delivered each step, where numpy's gathered copies cost more
-than the work (a plain numpy expression in each docstring, which the tests compare them
-with)."""
+`set_bits`, `missing`, `remove` and `unions` are compiled because the beacon round applies
+them to every link, waiting row or version delivered each step, where numpy's gathered copies
+cost more than the work (a plain numpy expression in each docstring, which the tests compare
+them with)."""
 
 from __future__ import annotations
 
@@ -36,18 +36,22 @@ def bit(slots: np.ndarray) -> np.ndarray:
 
 
 def set_bits(words: np.ndarray, rows: np.ndarray, slots: np.ndarray) -> None:
-    """Add slot `slots[i]` to the set in row `rows[i]`, in place (repeats allowed)."""
-    slots = np.asarray(slots, dtype=np.int64)
-    np.bitwise_or.at(words, (np.asarray(rows, dtype=np.int64), slots // WORD), bit(slots))
+    """Add slot `slots[i]` to the set in row `rows[i]`, in place (repeats allowed):
+    ``np.bitwise_or.at(words, (rows, slots // WORD), bit(slots))``."""
+    _set_bits(words, np.asarray(rows, dtype=np.int64), np.asarray(slots, dtype=np.int64))
 
 
 def sets(rows: np.ndarray, slots: np.ndarray, count: int, width: int) -> np.ndarray:
-    """(count, width) bitsets: row rows[i] holds slot slots[i]; the (row, slot) pairs must be
-    distinct (then adding the bits is OR-ing them, which numpy does faster)."""
-    slots = np.asarray(slots, dtype=np.int64)
-    out = np.zeros(count * width, dtype=np.uint64)
-    np.add.at(out, np.asarray(rows, dtype=np.int64) * width + slots // WORD, bit(slots))
-    return out.reshape(count, width)
+    """(count, width) bitsets: row rows[i] holds slot slots[i] (repeats allowed)."""
+    out = np.zeros((count, width), dtype=np.uint64)
+    set_bits(out, rows, slots)
+    return out
+
+
+@numba.njit(cache=True)
+def _set_bits(words, rows, slots) -> None:
+    for i in range(len(rows)):
+        words[rows[i], slots[i] // WORD] |= _ONE << np.uint64(slots[i] % WORD)
 
 
 def mask_of(slots: np.ndarray, width: int) -> np.ndarray:

@@ -338,9 +338,9 @@ def test_each_slot_takes_its_first_memberships_up_to_its_limit(rows, limits):
     st.data(),
 )
 def test_the_compiled_set_operations_are_their_numpy_expressions(rows, mask, data):
-    """bits.missing, bits.unions and bits.remove (the beacon's offers, the receivers of each
-    version delivered, store-carry-forward) against the numpy expressions they replace, on
-    repeated and unordered row indices."""
+    """bits.missing, bits.unions, bits.set_bits (and sets) and bits.remove (the beacon's
+    offers, the receivers of each version delivered, who heard a beacon, store-carry-forward)
+    against the numpy expressions they replace, on repeated and unordered row indices."""
     words = np.array(rows, dtype=np.uint64)
     minus = words[::-1].copy()
     index = np.array(data.draw(st.lists(st.integers(0, len(rows) - 1))), dtype=np.int64)
@@ -353,6 +353,17 @@ def test_the_compiled_set_operations_are_their_numpy_expressions(rows, mask, dat
         starts = np.union1d([0], starts)
         expected_unions = np.bitwise_or.reduceat(words[index], starts)
         assert np.array_equal(bits.unions(words, index, starts), expected_unions)
+    slots = np.array(data.draw(st.lists(st.integers(0, 2 * 64 - 1), min_size=len(index),
+                                        max_size=len(index))), dtype=np.int64)  # fmt: skip
+    expected_bits = words.copy()
+    np.bitwise_or.at(
+        expected_bits, (index, slots // 64), np.uint64(1) << (slots % 64).astype(np.uint64)
+    )
+    got = words.copy()
+    bits.set_bits(got, index, slots)
+    assert np.array_equal(got, expected_bits)
+    built = bits.sets(index, slots, len(rows), 2)
+    assert np.array_equal(built | words, expected_bits)
     mask = np.array(mask, dtype=np.uint64)
     expected = words.copy()
     expected[index] &= ~mask
