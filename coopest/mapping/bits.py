@@ -4,10 +4,10 @@ thousand vehicles affordable (a beacon's entries reach all of its receivers in a
 
 The numpy functions work on many sets at once; `lowest` and `position` are for the compiled
 kernels (`first_members` here, coopest.mapping.store), which walk the members of a set;
-`set_bits`, `missing`, `remove` and `unions` are compiled because the beacon round applies
-them to every link, waiting row or version delivered each step, where numpy's gathered copies
-cost more than the work (a plain numpy expression in each docstring, which the tests compare
-them with)."""
+`set_bits`, `missing`, `remove`, `unions` and `meeting` are compiled because the map applies
+them to every link, waiting row, version delivered or row held each step, where numpy's
+gathered copies cost more than the work (a plain numpy expression in each docstring, which
+the tests compare them with)."""
 
 from __future__ import annotations
 
@@ -119,6 +119,21 @@ def missing(
             kept[n] = row
             n += 1
     return kept[:n], out[:n]
+
+
+@numba.njit(cache=True)
+def meeting(words: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The rows whose set shares a member with `mask` ((width,)), ascending:
+    ``np.flatnonzero((words & mask).any(axis=1))``, without the (rows, width) temporary."""
+    found = np.empty(words.shape[0], dtype=np.int64)
+    n = 0
+    for row in range(words.shape[0]):
+        for w in range(words.shape[1]):
+            if words[row, w] & mask[w]:
+                found[n] = row
+                n += 1
+                break
+    return found[:n]
 
 
 @numba.njit(cache=True)

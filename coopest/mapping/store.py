@@ -820,7 +820,7 @@ class Store:
         if not len(slots):
             return
         mask = bits.mask_of(slots, self.width)
-        touched = np.flatnonzero((self.holders & mask).any(axis=1))
+        touched = bits.meeting(self.holders, mask)
         fresh = _empty_cells(len(slots), self._columns_room, self._depth)
         for name, values in self._cells.items():
             if name not in _PER_COLUMN:

@@ -338,9 +338,10 @@ def test_each_slot_takes_its_first_memberships_up_to_its_limit(rows, limits):
     st.data(),
 )
 def test_the_compiled_set_operations_are_their_numpy_expressions(rows, mask, data):
-    """bits.missing, bits.unions, bits.set_bits (and sets) and bits.remove (the beacon's
-    offers, the receivers of each version delivered, who heard a beacon, store-carry-forward)
-    against the numpy expressions they replace, on repeated and unordered row indices."""
+    """bits.missing, bits.unions, bits.set_bits (and sets), bits.meeting and bits.remove (the
+    beacon's offers, the receivers of each version delivered, who heard a beacon, the rows a
+    leaving vehicle held, store-carry-forward) against the numpy expressions they replace, on
+    repeated and unordered row indices."""
     words = np.array(rows, dtype=np.uint64)
     minus = words[::-1].copy()
     index = np.array(data.draw(st.lists(st.integers(0, len(rows) - 1))), dtype=np.int64)
@@ -365,6 +366,7 @@ def test_the_compiled_set_operations_are_their_numpy_expressions(rows, mask, dat
     built = bits.sets(index, slots, len(rows), 2)
     assert np.array_equal(built | words, expected_bits)
     mask = np.array(mask, dtype=np.uint64)
+    assert np.array_equal(bits.meeting(words, mask), np.flatnonzero((words & mask).any(axis=1)))
     expected = words.copy()
     expected[index] &= ~mask
     bits.remove(words, index, mask)
