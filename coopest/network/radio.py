@@ -29,6 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, NamedTuple
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 
@@ -307,9 +308,7 @@ def _reception(
     else:
         row_of_uid = np.full(by_uid[-1] + 2, -1, dtype=np.int64)  # last slot: uid not present
         row_of_uid[by_uid] = order
-        beyond = by_uid[-1] + 1
-        dst = row_of_uid[np.minimum(key >> _UID_BITS, beyond)]
-        src = row_of_uid[np.minimum(key & _UID_MASK, beyond)]
+        dst, src = _rows_of_keys(key, row_of_uid)
         present = (dst >= 0) & (src >= 0)
         if not present.all():
             got, dst, src = got[present], dst[present], src[present]
@@ -322,3 +321,16 @@ def _reception(
         stamp=pool.stamp[got],
         values={k: v[got] for k, v in pool.values.items()},
     )
+
+
+@numba.njit(cache=True)
+def _rows_of_keys(key, row_of_uid):
+    """The (dst, src) rows of each message key (dst uid << _UID_BITS | src uid) by the table of
+    rows by uid, −1 for a vehicle not present (a uid beyond the table reads its last slot)."""
+    beyond = len(row_of_uid) - 1
+    dst = np.empty(len(key), dtype=np.int64)
+    src = np.empty(len(key), dtype=np.int64)
+    for i in range(len(key)):
+        dst[i] = row_of_uid[min(key[i] >> _UID_BITS, beyond)]
+        src[i] = row_of_uid[min(key[i] & _UID_MASK, beyond)]
+    return dst, src
