@@ -14,12 +14,28 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from coopest.physics.numeric import jitable
+
 NO_CELL = -1
 MERGED = -1  # lane index of a cell that merges the lanes of its edge (map.by_lane = false)
 _LANE_BITS = 8
 _BIN_BITS = 32
 _EDGE_SHIFT = _LANE_BITS + _BIN_BITS
 _MAX_EDGE = 1 << (63 - _EDGE_SHIFT)
+
+
+@jitable
+def _bin_key(edge, bins):
+    """The smallest id of a cell of `edge` in bin `bins`, any lane (arrays or, compiled,
+    scalars): the cells of an edge from bin b to bin c are the sorted ids in
+    [_bin_key(edge, b), _bin_key(edge, c + 1))."""
+    return (edge << _EDGE_SHIFT) | (bins << _LANE_BITS)
+
+
+@jitable
+def _bin_of(cell):
+    """The bin of a cell id (arrays or, compiled, scalars)."""
+    return (cell >> _LANE_BITS) & ((1 << _BIN_BITS) - 1)
 
 
 def cell_ids(
@@ -51,7 +67,7 @@ def pack(edge: np.ndarray, bins: np.ndarray, lane: np.ndarray) -> np.ndarray:
         raise ValueError("cell bins must lie in [0, 2³²): the cell length is too small")
     if code.size and (code.min() < 0 or code.max() >= 1 << _LANE_BITS):
         raise ValueError(f"lane indices must lie in [-1, {(1 << _LANE_BITS) - 1})")
-    return (edge << _EDGE_SHIFT) | (bins << _LANE_BITS) | code
+    return _bin_key(edge, bins) | code
 
 
 def cell_edge(cell: np.ndarray) -> np.ndarray:
@@ -59,7 +75,7 @@ def cell_edge(cell: np.ndarray) -> np.ndarray:
 
 
 def cell_bin(cell: np.ndarray) -> np.ndarray:
-    return (np.asarray(cell, dtype=np.int64) >> _LANE_BITS) & ((1 << _BIN_BITS) - 1)
+    return _bin_of(np.asarray(cell, dtype=np.int64))
 
 
 def cell_lane(cell: np.ndarray) -> np.ndarray:
@@ -134,9 +150,8 @@ def _route_cells(indptr, edge, start, sorted_cells, cell_length_m, preview_m, cu
         first = max(np.floor(behind) + (0.0 if current else 1.0), 0.0)
         last = min(np.floor((preview_m - start[j]) / cell_length_m), (1 << _BIN_BITS) - 2.0)
         if last >= first:
-            key = edge[j] << _EDGE_SHIFT
-            low[j] = np.searchsorted(sorted_cells, key | (np.int64(first) << _LANE_BITS))
-            high[j] = np.searchsorted(sorted_cells, key | ((np.int64(last) + 1) << _LANE_BITS))
+            low[j] = np.searchsorted(sorted_cells, _bin_key(edge[j], np.int64(first)))
+            high[j] = np.searchsorted(sorted_cells, _bin_key(edge[j], np.int64(last) + 1))
     total = 0
     for j in range(len(edge)):
         total += high[j] - low[j]
@@ -148,7 +163,6 @@ def _route_cells(indptr, edge, start, sorted_cells, cell_length_m, preview_m, cu
         for j in range(indptr[i], indptr[i + 1]):
             for at in range(low[j], high[j]):
                 vehicle[k], index[k] = i, at
-                bin_ = (sorted_cells[at] >> _LANE_BITS) & ((1 << _BIN_BITS) - 1)
-                distance[k] = start[j] + bin_ * cell_length_m
+                distance[k] = start[j] + _bin_of(sorted_cells[at]) * cell_length_m
                 k += 1
     return vehicle, index, distance
