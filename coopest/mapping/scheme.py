@@ -48,6 +48,7 @@ on any lane ahead is reported), ahead_m the distance to that cell's start.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numba
@@ -63,9 +64,7 @@ from coopest.mapping.entries import (
     Entries,
     concat,
     entries,
-    entry_weights,
     no_entries,
-    pooled,
     take,
 )
 from coopest.mapping.inputs import ENTRY_BYTES, HEADER_BYTES, Knowledge, MapConstants
@@ -612,27 +611,16 @@ class MapScheme:
 
     def _cell_views(self, rows: MapRows) -> CellViews:
         """Per vehicle, of its current cell: the map without and with its open visit, and
-        whether the open visit disagrees with the map there (module docstring)."""
+        whether the open visit disagrees with the map there (module docstring); one compiled
+        pass, `_views_of_cells`."""
         k, store = self.k, self.store
-        decay = store.decay_factor(self._t)
-        sums, weighing = store.cell_sums(rows.slot, store.columns(self._cell))
-        theta_map, sd_map = pooled(*(decay * sums[:, 1:4].T), weighing)
-        with np.errstate(divide="ignore"):
-            # the change test asks whether the map's entries and the visit are of one road: the
-            # entries' own variances 1/W, without the dispersion φ, which a change inflates
-            var_map_entries = 1.0 / (decay * sums[:, 1])
-        theta_own, omega_own = entry_weights(rows.a, rows.b, rows.kappa, rows.n, k.model)
-        visiting = (rows.n > 0) & (omega_own > 0)
-        w = np.where(visiting, store.weight(np.where(visiting, rows.last, self._t)), 0.0)
-        sums += (w * np.stack([rows.a, omega_own, omega_own * theta_own,
-                               omega_own * theta_own**2])).T  # fmt: skip
-        theta, sd = pooled(*(decay * sums[:, 1:4].T), weighing + visiting)
-        known = (decay * sums[:, 0] > k.min_information) & np.isfinite(theta)
-        with np.errstate(divide="ignore"):
-            var_own = 1.0 / omega_own
-        disagrees = visiting & self._apart(theta_own, var_own, theta_map, var_map_entries)
-        return CellViews(theta_map, sd_map, theta, sd, known, visiting, theta_own, var_own,
-                         disagrees)  # fmt: skip
+        sums, weighing, row = store.fused_rows(rows.slot, store.columns(self._cell))
+        model = k.model
+        return CellViews(*_views_of_cells(
+            sums, weighing, row, rows.a, rows.b, rows.kappa, rows.n, rows.last,
+            store.decay_factor(self._t), store.t_ref, store.half_life_s, model.theta_min,
+            model.theta_max, model.model_sd, k.min_information, k.change_z**2,
+        ))  # fmt: skip
 
     def _claims(self, rows: MapRows) -> np.ndarray:
         """Whether each vehicle's open visit claims a change (model.md §12, changes of the
@@ -745,3 +733,92 @@ def _lowest_cells(
         if mu < mu_below and (d < nearest[i] or (d == nearest[i] and mu < at_nearest[i])):
             nearest[i], at_nearest[i] = d, mu
     return lowest, at_lowest, nearest, at_nearest
+
+
+@numba.njit(cache=True, inline="always")
+def _maximum(a, b):
+    """np.maximum of two floats (NaN when either is)."""
+    return a if a >= b or a != a else b
+
+
+@numba.njit(cache=True, inline="always")
+def _minimum(a, b):
+    """np.minimum of two floats (NaN when either is)."""
+    return a if a <= b or a != a else b
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _pooled(w, t, u, count):
+    """entries.pooled of one cell's sums, the same operations in the same order."""
+    if not w > 0:
+        return np.nan, np.nan
+    theta = t / w
+    q = _maximum(u - t * theta, 0.0)
+    dispersion = _maximum(1.0, q / max(count - 1, 1)) if count > 1 else 1.0
+    return theta, np.sqrt(dispersion / w)
+
+
+@numba.njit(cache=True, error_model="numpy")  # x/0 is ±inf or NaN, as in numpy
+def _views_of_cells(
+    sums,
+    weighing,
+    row,
+    a,
+    b,
+    kappa,
+    n,
+    last,
+    decay,
+    t_ref,
+    half_life_s,
+    theta_min,
+    theta_max,
+    model_sd,
+    min_information,
+    change_z2,
+):
+    """MapScheme._cell_views per vehicle i, reading its cell's fused sums at sums[row[i]]
+    (row −1: it holds nothing there): entries.pooled of the map without and with the open
+    visit (a, b, kappa, n: its sums; last: its newest sample [s]; its weight 2^((last −
+    t_ref)/half-life) as Store.weight), entries.entry_weights of the visit, and the change
+    test apart(θ_own, 1/ω_own, θ_map, 1/(decay·W)) of MapScheme._apart (model.md §12). The
+    same operations in the same order as those numpy functions, so the same bits
+    (tests/unit/test_mapping_scheme.py compares them)."""
+    m = len(row)
+    theta_map, sd_map = np.empty(m), np.empty(m)
+    theta, sd = np.empty(m), np.empty(m)
+    known, visiting = np.zeros(m, dtype=np.bool_), np.zeros(m, dtype=np.bool_)
+    theta_own, var_own = np.empty(m), np.empty(m)
+    disagrees = np.zeros(m, dtype=np.bool_)
+    for i in range(m):
+        s0 = s1 = s2 = s3 = 0.0
+        count = 0
+        if row[i] >= 0:
+            s0, s1, s2, s3 = sums[row[i], 0], sums[row[i], 1], sums[row[i], 2], sums[row[i], 3]
+            count = np.int64(weighing[row[i]])
+        theta_map[i], sd_map[i] = _pooled(decay * s1, decay * s2, decay * s3, count)
+        var_map_entries = 1.0 / (decay * s1)
+        # entries.entry_weights of the open visit
+        ai = a[i]
+        own = b[i] / ai if ai > 0 else 0.0
+        noise = kappa[i] / ai if ai > 0 else np.inf
+        margin = 3.0 * np.sqrt(noise)
+        plausible = (own + margin >= theta_min) and (own - margin <= theta_max)
+        plausible = plausible and kappa[i] >= 0 and ai <= n[i] * MAX_INFORMATION_PER_SAMPLE
+        variance = noise + (model_sd * _minimum(_maximum(own, theta_min), theta_max)) ** 2
+        omega = 1.0 / variance if ai > 0 and plausible and variance > 0 else 0.0
+        theta_own[i] = own
+        var_own[i] = 1.0 / omega
+        visiting[i] = n[i] > 0 and omega > 0
+        if visiting[i]:
+            w = math.exp2((last[i] - t_ref) / half_life_s)  # the C library's, as c_exp2
+            s0 += w * ai
+            s1 += w * omega
+            s2 += w * (omega * own)
+            s3 += w * (omega * own**2)
+        theta[i], sd[i] = _pooled(decay * s1, decay * s2, decay * s3, count + visiting[i])
+        known[i] = decay * s0 > min_information and np.isfinite(theta[i])
+        x, y, var_y = own, theta_map[i], var_map_entries
+        finite = np.isfinite(x) and np.isfinite(y) and np.isfinite(var_own[i] + var_y)
+        disagrees[i] = visiting[i] and finite and (x - y) ** 2 > change_z2 * (var_own[i] + var_y)
+    return theta_map, sd_map, theta, sd, known, visiting, theta_own, var_own, disagrees

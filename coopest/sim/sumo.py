@@ -389,7 +389,10 @@ class SumoSimulation:
         whole fleet in one pass over the table of routes (coopest.sim.routes)."""
         get_index = self._sumo.vehicle.getRouteIndex if self.use_traci else _get_route_index
         n = len(vehicle_ids)
-        route = np.fromiter(map(self._route_of, vehicle_ids), np.int64, n)
+        try:  # every route already read (the common case): plain lookups, ≈ 3× faster
+            route = np.fromiter(map(self._vehicle_route.__getitem__, vehicle_ids), np.int64, n)
+        except KeyError:
+            route = np.fromiter(map(self._route_of, vehicle_ids), np.int64, n)
         index = np.fromiter(map(get_index, vehicle_ids), np.int64, n)
         return self._route_table.ahead(route, index, lane_pos, internal, preview_m)
 

@@ -11,10 +11,11 @@ from coopest.consensus.inputs import OwnData, Places
 from coopest.fleet import append_rows, take_rows
 from coopest.mapping import bits
 from coopest.mapping.cells import NO_CELL, cell_bin, cell_edge, pack
-from coopest.mapping.entries import concat, entries, entry_weights, fuse, take
+from coopest.mapping.entries import concat, entries, entry_weights, fuse, pooled, take
 from coopest.mapping.inputs import ENTRY_BYTES, HEADER_BYTES, MapConstants
-from coopest.mapping.scheme import MapScheme
+from coopest.mapping.scheme import CellViews, MapScheme, _views_of_cells
 from coopest.network.radio import Radio, RadioConstants
+from coopest.physics.numeric import c_exp2
 
 EDGE_M = 500.0
 CELL_M = 50.0
@@ -587,3 +588,64 @@ def test_a_change_alarm_restarts_the_open_visit_and_its_last_version_replaces_th
         assert held.a[mine][0] == pytest.approx(visit["a"], rel=1e-12)
         assert held.b[mine][0] == pytest.approx(visit["b"], rel=1e-12)
         assert not held.claim[mine][0]  # the data from the alarm on agree with the map
+
+
+def cell_views_in_numpy(sums, weighing, row, rows, decay, t_ref, constants):
+    """The reference of MapScheme._cell_views: entries.entry_weights and entries.pooled over
+    the fleet, the map's sums gathered as Store.cell_sums gives them."""
+    known_row = row >= 0
+    sums = np.where(known_row[:, None], sums[np.where(known_row, row, 0), :4], 0.0)
+    weighing = np.where(known_row, weighing[np.where(known_row, row, 0)], 0).astype(np.int64)
+    theta_map, sd_map = pooled(*(decay * sums[:, 1:4].T), weighing)
+    with np.errstate(divide="ignore"):
+        var_map_entries = 1.0 / (decay * sums[:, 1])
+    model = constants.model
+    theta_own, omega_own = entry_weights(rows["a"], rows["b"], rows["kappa"], rows["n"], model)
+    visiting = (rows["n"] > 0) & (omega_own > 0)
+    last = np.where(visiting, rows["last"], 0.0)
+    w = np.where(visiting, c_exp2((last - t_ref) / model.half_life_s), 0.0)
+    sums += (w * np.stack([rows["a"], omega_own, omega_own * theta_own,
+                           omega_own * theta_own**2])).T  # fmt: skip
+    theta, sd = pooled(*(decay * sums[:, 1:4].T), weighing + visiting)
+    known = (decay * sums[:, 0] > constants.min_information) & np.isfinite(theta)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        var_own = 1.0 / omega_own
+        apart = (theta_own - theta_map) ** 2 > constants.change_z**2 * (var_own + var_map_entries)
+    finite = (
+        np.isfinite(theta_own) & np.isfinite(theta_map) & np.isfinite(var_own + var_map_entries)
+    )
+    disagrees = visiting & apart & finite
+    return theta_map, sd_map, theta, sd, known, visiting, theta_own, var_own, disagrees
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_compiled_cell_views_are_their_numpy_expression(seed):
+    """Bit for bit, on fleets with cells held and not (row −1), visits with no samples, no or
+    implausible information (κ < 0, more than n samples can give, θ far outside [θ1, θ2]),
+    cells of one or many weighing entries, and a map on either side of the visit."""
+    rng = np.random.default_rng(seed)
+    c = MapConstants(trim_sources=0)
+    m, table = 400, 60
+    sums = np.column_stack([rng.uniform(0, 50, table), rng.uniform(0, 40, table)])
+    theta_cells = rng.uniform(0.8, 12, table)
+    sums = np.column_stack([sums, sums[:, 1] * theta_cells,
+                            sums[:, 1] * theta_cells**2 * rng.uniform(1, 1.2, table)])  # fmt: skip
+    sums[rng.random(table) < 0.1, 1:] = 0.0  # cells whose entries do not weigh
+    weighing = rng.integers(0, 8, table).astype(float)
+    row = np.where(rng.random(m) < 0.2, -1, rng.integers(0, table, m))
+    a = np.where(rng.random(m) < 0.15, 0.0, rng.uniform(0, 30, m))
+    n = np.where(rng.random(m) < 0.1, 0, rng.integers(1, 400, m))
+    kappa = np.where(rng.random(m) < 0.05, -1.0, rng.uniform(0, 2, m))
+    a[rng.random(m) < 0.05] = 1e9  # beyond what n samples can give
+    theta_visit = np.where(rng.random(m) < 0.05, 80.0, rng.uniform(0.8, 12, m))
+    rows = {"a": a, "b": a * theta_visit, "kappa": kappa, "n": n,
+            "last": rng.uniform(0, 300, m)}  # fmt: skip
+    decay, t_ref = 2.0 ** -rng.uniform(0, 1), float(rng.uniform(0, 200))
+    got = _views_of_cells(
+        sums, weighing, row, a, rows["b"], kappa, n, rows["last"], decay, t_ref,
+        c.half_life_s, c.theta_min, c.theta_max, c.model_sd, c.min_information, c.change_z**2,
+    )  # fmt: skip
+    want = cell_views_in_numpy(sums, weighing, row, rows, decay, t_ref, c)
+    for name, g, w in zip(CellViews._fields, got, want, strict=True):
+        np.testing.assert_array_equal(g, w, err_msg=name)  # NaN where NaN, else the same bits
+    assert 0 < want[8].sum() < m and 0 < want[5].sum() < m  # both sides of every branch
