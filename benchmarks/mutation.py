@@ -22,12 +22,17 @@ survivor is not listed.
 
 --module restricts the run to some modules (files or package folders). --again re-runs only the
 survivors of DIR's sessions against the current tests (the mutated sources must be unchanged).
+--sample N runs N mutants of each module drawn at random (seeded by --sample-seed, default 1),
+for a module whose full run would take too long: the report gives the killed share of the
+sample with its 95 % interval, and its survivors are listed as in a full run.
 """
 
 import argparse
 import ast
 import json
+import math
 import os
+import random
 import re
 import shutil
 import sqlite3
@@ -47,6 +52,7 @@ PACKAGES = ("physics", "estimation", "network", "consensus", "control")
 PYTEST = ["-x", "-q", "-p", "no:cacheprovider", "-o", "addopts=", "--no-header"]
 WARM_CACHE = "COOPEST_MUTATION_NUMBA_CACHE"  # env: the numba cache each mutant's tests start from
 ANNOTATION = "in a type annotation"
+NOT_DRAWN = "not in the sample"
 _NOT_COPIED = (".git", ".venv", "results", "build", "*.egg-info", "__pycache__", ".*_cache")
 
 
@@ -55,6 +61,8 @@ def main() -> int:
     parser.add_argument("--module", nargs="+", default=[], help="modules or package folders")
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "mutation")
     parser.add_argument("--again", action="store_true", help="re-run the survivors only")
+    parser.add_argument("--sample", type=int, help="run N mutants of each module, drawn at random")
+    parser.add_argument("--sample-seed", type=int, default=1)
     parser.add_argument("--pytest", nargs="+", help=argparse.SUPPRESS)  # a mutant's test command
     args = parser.parse_args()
     if args.pytest:
@@ -96,6 +104,8 @@ def main() -> int:
             forget_survivors(session)
         else:
             init_session(module, config, session, tree, env)
+            if args.sample is not None:
+                draw_sample(session, args.sample, args.sample_seed)
         tick = time.perf_counter()
         cosmic_ray("cosmic-ray", "exec", session.with_suffix(".toml"), session, tree=tree, env=env)
         results[module] = outcomes(session, tree, env)
@@ -183,6 +193,24 @@ def skip_annotations(session: Path, module: Path) -> None:
                 db.set_result(item.job_id, result)
 
 
+def draw_sample(session: Path, size: int, seed: int) -> None:
+    """Keep `size` of the session's mutants, drawn uniformly (a seeded generator over the
+    mutants in a fixed order: operator, then occurrence); mark the others skipped."""
+    from cosmic_ray.work_db import WorkDB, use_db
+    from cosmic_ray.work_item import WorkerOutcome, WorkResult
+
+    with use_db(session, WorkDB.Mode.open) as db:
+        items = sorted(
+            db.pending_work_items,
+            key=lambda i: (i.mutations[0].operator_name, i.mutations[0].occurrence),
+        )
+        keep = set(random.Random(seed).sample(range(len(items)), min(size, len(items))))
+        for k, item in enumerate(items):
+            if k not in keep:
+                result = WorkResult(output=NOT_DRAWN, worker_outcome=WorkerOutcome.SKIPPED)
+                db.set_result(item.job_id, result)
+
+
 def run_tests(tests: list[str]) -> int:
     """A mutant's test command: pytest on `tests`, with a fresh copy of the warm numba cache."""
     import pytest
@@ -218,9 +246,13 @@ def outcomes(session: Path, tree: Path, env: dict) -> list[dict]:
     dump = cosmic_ray("cosmic-ray", "dump", session, tree=tree, env=env).decode()
     for line in dump.splitlines():
         item, result = json.loads(line)
-        if result is None or result["worker_outcome"] in ("skipped", "no-test"):
+        if result is None or result["worker_outcome"] == "no-test":
             continue
         (mutation,) = item["mutations"]
+        if result["worker_outcome"] == "skipped":
+            if result["output"] == NOT_DRAWN:
+                records.append({"module": mutation["module_path"], "outcome": "not_drawn"})
+            continue
         before, after = changed_lines(result["diff"] or "")
         outcome = result["test_outcome"]
         if outcome == "killed" and result["output"] == "timeout":
@@ -233,7 +265,11 @@ def outcomes(session: Path, tree: Path, env: dict) -> list[dict]:
             "mutant": after,
             "outcome": outcome,
         })  # fmt: skip
-    return sorted(records, key=lambda r: (r["line"], r["operator"], r["mutant"]))
+    drawn = sorted(
+        (r for r in records if r["outcome"] != "not_drawn"),
+        key=lambda r: (r["line"], r["operator"], r["mutant"]),
+    )
+    return drawn + [r for r in records if r["outcome"] == "not_drawn"]
 
 
 def changed_lines(diff: str) -> tuple[str, str]:
@@ -254,7 +290,7 @@ def summarise(results: dict[str, list[dict]], equivalents: list[dict], seconds: 
         same = [
             r
             for r in results[e["module"]]
-            if (r["source"], r["mutant"]) == (e["source"], e["mutant"])
+            if (r.get("source"), r.get("mutant")) == (e["source"], e["mutant"])
         ]
         if not same:
             not_found.append(e)
@@ -284,19 +320,32 @@ def summarise(results: dict[str, list[dict]], equivalents: list[dict], seconds: 
     }
 
 
+OUTCOMES = ("killed", "timeout", "equivalent", "survived", "incompetent")
+
+
 def tally(records: list[dict]) -> dict:
     counts = Counter(r["outcome"] for r in records)
-    return {k: counts[k] for k in ("killed", "timeout", "equivalent", "survived", "incompetent")}
+    return {k: counts[k] for k in (*OUTCOMES, "not_drawn")}
 
 
 def add(tallies: list[dict]) -> dict:
-    """Sum of tallies, with the killed share: (killed + timeout) / (mutants − equivalent)."""
-    keys = ("killed", "timeout", "equivalent", "survived", "incompetent")
-    total = {k: sum(t[k] for t in tallies) for k in keys}
-    total["mutants"] = sum(total.values())
+    """Sum of tallies, with the killed share: (killed + timeout) / (mutants − equivalent), of
+    the mutants run (all of them, or a sample: `not_drawn` were not run), and its 95 % Wilson
+    interval when it is a sample's."""
+    total = {k: sum(t[k] for t in tallies) for k in (*OUTCOMES, "not_drawn")}
+    total["mutants"] = sum(total[k] for k in OUTCOMES)
     killed = total["killed"] + total["timeout"]
-    total["killed_share"] = killed / max(total["mutants"] - total["equivalent"], 1)
+    judged = max(total["mutants"] - total["equivalent"], 1)
+    total["killed_share"] = killed / judged
+    total["killed_share_95"] = wilson(killed, judged) if total["not_drawn"] else None
     return total
+
+
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The Wilson score interval of a share k/n."""
+    p, z2 = k / n, z * z / n
+    centre, half = (p + z2 / 2) / (1 + z2), z * math.sqrt(p * (1 - p) / n + z2 / (4 * n)) / (1 + z2)
+    return centre - half, centre + half
 
 
 def report(summary: dict) -> str:
@@ -310,10 +359,13 @@ def report(summary: dict) -> str:
         "|---|---|---|---|---|---|---|---|",
     ]
     for name, c in rows:
+        mutants, share = f"{c['mutants']}", f"{100 * c['killed_share']:.1f} %"
+        if c["not_drawn"]:  # a sample: of how many, and the share's interval
+            mutants += f" of {c['mutants'] + c['not_drawn']} (a random sample)"
+            share += " [{:.1f}, {:.1f}]".format(*(100 * x for x in c["killed_share_95"]))
         lines.append(
-            f"| {name} | {c['mutants']} | {c['killed'] + c['timeout']} | {c['timeout']} | "
-            f"{c['equivalent']} | {c['survived']} | {c['incompetent']} | "
-            f"{100 * c['killed_share']:.1f} % |"
+            f"| {name} | {mutants} | {c['killed'] + c['timeout']} | {c['timeout']} | "
+            f"{c['equivalent']} | {c['survived']} | {c['incompetent']} | {share} |"
         )
     lines += ["", "## Survivors (kill them with a test, or list them as equivalent)", ""]
     for module, c in summary["modules"].items():

@@ -99,7 +99,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import clarabel
@@ -195,14 +195,15 @@ class MpcResult:
     solve_ms: float  # wall time of the whole step [ms]
     states: np.ndarray  # (H+1, 4) planned x, y, vx, vy for k = 0…H (row 0: the measured state)
     inputs: np.ndarray  # (H, 2) planned ax, ay for k = 0…H−1 [m/s²]
-    hypothesis: str = KEEP  # keep | left | right | fallback
-    lane: int | None = None  # the lane the plan drives to (plan(); fallback: the ego's lane)
-    y_ref: float = math.nan  # that lane's centre [m]
-    cost: float = math.inf  # the plan's eq. 34 cost (inf: fallback)
+    hypothesis: str  # keep | left | right | fallback
+    # the lane the plan drives to (plan(); fallback: the ego's lane; solve(): None)
+    lane: int | None
+    y_ref: float  # that lane's centre [m] (nan: fallback)
+    cost: float  # the plan's eq. 34 cost (inf: fallback)
     # every hypothesis considered: its optimal cost, inf when infeasible or failed, nan when
     # its lower bound showed it could not win (not solved)
-    costs: dict[str, float] = field(default_factory=dict)
-    solves: int = 0  # Clarabel solves this step
+    costs: dict[str, float]
+    solves: int  # Clarabel solves this step
 
 
 def advance(state, u, dt: float):

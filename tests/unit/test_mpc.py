@@ -7,6 +7,7 @@ sight (model.md §14) are tested in test_mpc_hypotheses.py.
 """
 
 import dataclasses
+import math
 
 import cvxpy as cp
 import numpy as np
@@ -472,6 +473,37 @@ def test_only_the_most_relevant_obstacles_in_sensing_range_count():
     alone = mpc.parameter_values(state, 0.5, 1.6, 30.0, np.array([stopped]))
     values = mpc.parameter_values(state, 0.5, 1.6, 30.0, np.array([*oncoming, stopped]))
     np.testing.assert_array_equal(values["r"], alone["r"])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_relevant_obstacles_are_the_nearest_in_the_keep_out_measure_by_brute_force(seed):
+    """Of more vehicles in range than slots, those with the least |q| of eq. 29 over the
+    horizon, each moving at its own velocity (x and y), LSx of eqs. 30–31 from the ego's speed,
+    the vehicle's forward speed and a_xmin = μ̂_0·g of the preview's first step; computed here
+    step by step, every vehicle one at a time."""
+    rng = np.random.default_rng(seed)
+    config = dataclasses.replace(CONFIG, max_obstacles=3)
+    mpc = EgoMpc(config, DT, ROAD)
+    state = np.array([0.0, rng.uniform(1, 8), rng.uniform(15, 35), rng.uniform(-1, 1)])
+    mu = np.linspace(rng.uniform(0.6, 0.9), rng.uniform(0.1, 0.3), mpc.horizon)  # ice ahead
+    n = 12
+    obstacles = np.column_stack([
+        rng.uniform(-60, 150, n), rng.uniform(-4, 12, n), rng.uniform(-5, 35, n),
+        rng.uniform(-1.5, 1.5, n),
+    ])  # fmt: skip
+    decel = GRAVITY * mu  # η = 1
+    depth = []
+    for x, y, vx, vy in obstacles:
+        lsx_behind = config.lsx0_m + max((state[2] ** 2 - max(vx, 0.0) ** 2) / (2 * decel[0]), 0)
+        q = []
+        for k in range(mpc.horizon + 1):
+            xr = state[0] + k * DT * state[2] - (x + k * DT * vx)
+            yr = state[1] + k * DT * state[3] - (y + k * DT * vy)
+            lsx = lsx_behind if xr <= 0 else config.lsx0_m
+            q.append(math.hypot(xr / lsx, yr / config.lsy_m))
+        depth.append(min(q))
+    expected = obstacles[np.argsort(depth, kind="stable")[:3]]
+    np.testing.assert_allclose(mpc._relevant(state, obstacles, decel), expected, rtol=0, atol=0)
 
 
 def test_road_bounds_per_step_override_the_constructor():

@@ -173,6 +173,8 @@ def test_constants_of_the_config_and_refusals():
     assert constants.brake_margin == 0.8
     assert constants.horizon == config.horizon and constants.lsx0_m == config.lsx0_m
     assert constants.sensing_range_m == config.sensing_range_m
+    # the core's defaults are the [mpc] keys' documented ones (with η = 1: μ̂ has its margin)
+    assert MpcConstants() == MpcConstants.of(config)
     for bad in (
         {"horizon": 0},
         {"horizon": 2.5},
@@ -305,7 +307,10 @@ def test_the_bound_and_the_slots_do_not_change_the_plan():
                 if math.isnan(cost):
                     assert full.costs[name] >= full.cost * (1 - 1e-9)
                     pruned += 1
-        assert results[True, True].solves <= full.solves
+        assert full.solves == len(full.costs)  # every hypothesis solved once, all slots
+        pruning = results[True, True]
+        solved = sum(not math.isnan(cost) for cost in pruning.costs.values())
+        assert solved <= pruning.solves <= full.solves  # at least once each it did not skip
     assert pruned >= 10
 
 
