@@ -174,3 +174,19 @@ def test_constant_weights_that_cannot_converge_on_a_range_graph_are_counted(tmp_
     )  # fmt: skip
     assert summary["unstable_weight_rounds"] > 50
     assert_summary_is_the_tables(summary, tables)
+
+
+def test_without_connected_vehicles_every_estimation_key_is_null(tmp_path):
+    """penetration = 0 (the low end of a penetration sweep): traffic but no fleet; the keys
+    that average over connected vehicles are undefined (null), the counts are 0."""
+    summary, tables = run(
+        tmp_path, "none", "--set", "scenario.duration_s=5", "--set", "fleet.penetration=0",
+    )  # fmt: skip
+    assert summary["vehicles_total"] == tables["vehicles"]["vehicle"].nunique() > 50
+    assert (tables["vehicles"]["role"] == "unconnected").all()
+    assert summary["connected_total"] == summary["low_mu_entries"] == 0
+    assert summary["map_cells_known"] == summary["change_alarms"] == 0
+    for key in ("je_local_mean", "je_coop_mean", "je_mu_local_mean", "je_mu_coop_mean",
+                "rmse_mu_local", "rmse_mu_coop", "coverage95_local", "coverage95_coop",
+                "confidently_wrong_share", "warned_share", "map_rmse_mu"):  # fmt: skip
+        assert summary[key] is None, key
