@@ -215,6 +215,12 @@ def test_without_active_constraints_matches_lqr(mpc, state, y_ref, v_ref):
     assert result.status == OPTIMAL
     expected = lqr_inputs(np.array(state) * [0, 1, 1, 1], y_ref, v_ref, CONFIG, CONFIG.horizon)
     np.testing.assert_allclose(result.inputs, expected, atol=1e-5)
+    # the unconstrained plan (a hypothesis' first reference) is this plan, and the lower bound
+    # of the hypothesis pruning is its cost: the cost and the dynamics split into x and y
+    unconstrained = mpc._unconstrained
+    np.testing.assert_allclose(unconstrained.plan(state, y_ref, v_ref), result.states, atol=1e-4)
+    free = np.full(CONFIG.horizon, CONFIG.vx_max_mps)
+    assert unconstrained.lower_bound(state, y_ref, v_ref, free) == pytest.approx(result.cost, 1e-6)
     # and the constraints were indeed inactive
     assert np.hypot(*result.inputs.T).max() < 0.5 * GRAVITY
     assert (

@@ -290,7 +290,7 @@ def test_the_bound_and_the_slots_do_not_change_the_plan():
         for bound in (True, False)
         for slots in (True, False)
     }
-    pruned = 0
+    pruned = lower_bounds = tight = 0
     for _ in range(40):
         lanes, state, preview, v_ref, obstacles = random_scene(rng)
         results = {}
@@ -299,6 +299,15 @@ def test_the_bound_and_the_slots_do_not_change_the_plan():
             results[key] = variant.plan(state, preview, v_ref, obstacles, lanes, WIDTH)
         full = results[False, False]
         assert not any(math.isnan(c) for c in full.costs.values())
+        # the pruning's lower bound (with this step's speed bounds) is below each optimum
+        exhaustive = variants[False, False]
+        road = (0.0, lanes * WIDTH)
+        vx_upper = exhaustive._prepare(state, preview, v_ref, obstacles, road).vx_upper
+        for name, y_ref in lane_targets(state[1], lanes).items():
+            bound = exhaustive._unconstrained.lower_bound(state, y_ref, v_ref, vx_upper)
+            assert bound <= full.costs[name] * (1 + 1e-6) + 1e-9, (name, bound, full.costs)
+            lower_bounds += 1
+            tight += bound > 0.5 * full.costs[name]
         for result in results.values():
             assert (result.status, result.hypothesis) == (full.status, full.hypothesis)
             assert result.cost == pytest.approx(full.cost, rel=1e-6)
@@ -312,6 +321,7 @@ def test_the_bound_and_the_slots_do_not_change_the_plan():
         solved = sum(not math.isnan(cost) for cost in pruning.costs.values())
         assert solved <= pruning.solves <= full.solves  # at least once each it did not skip
     assert pruned >= 10
+    assert tight > lower_bounds / 4  # the bound is not trivially small
 
 
 def drive(mpc, state, preview, v_ref, obstacles, lanes, steps):
