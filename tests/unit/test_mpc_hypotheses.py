@@ -425,9 +425,26 @@ def test_the_contingency_plan_brakes_in_lane_along_the_preview(mpc):
 
 
 @pytest.mark.parametrize(
-    ("lanes", "width", "preview"),
-    [(0, WIDTH, 0.5), (2.5, WIDTH, 0.5), (2, 0.0, 0.5), (2, WIDTH, [0.5] * 3), (2, WIDTH, -0.1)],
+    ("lanes", "width", "preview", "named"),
+    [
+        (0, WIDTH, 0.5, "lanes"),
+        (2.5, WIDTH, 0.5, "lanes"),
+        (2, 0.0, 0.5, "lane_width"),
+        (2, -WIDTH, 0.5, "lane_width"),
+        (2, math.nan, 0.5, "lane_width"),
+        (2, WIDTH, [0.5] * 3, "mu_hat"),
+        (2, WIDTH, -0.1, "mu_hat"),
+    ],
 )
-def test_plan_refuses_bad_input(mpc, lanes, width, preview):
-    with pytest.raises(ValueError):
+def test_plan_refuses_bad_input(mpc, lanes, width, preview, named):
+    with pytest.raises(ValueError, match=named):
         mpc.plan([0.0, 1.6, 20.0, 0.0], preview, 20.0, [], lanes, width)
+
+
+def test_an_ego_beyond_a_road_edge_plans_from_the_lane_at_that_edge(mpc):
+    """Its centre just right of the right edge (y < 0) or left of the left one: the hypotheses
+    are those of the outermost lane (keep it, or move one lane inwards)."""
+    for y, hypotheses in ((-0.3, {KEEP, LEFT}), (3 * WIDTH + 0.3, {KEEP, RIGHT})):
+        mpc.reset()
+        result = mpc.plan([0.0, y, 20.0, 0.0], 0.8, 20.0, [], 3, WIDTH)
+        assert set(result.costs) == hypotheses, (y, result.costs)
