@@ -168,12 +168,7 @@ class Metrics:
         over = self.mu_s / s.theta_coop[active] > OVERESTIMATE * mu_true
         self._overestimated += float((low & over).sum()) * dt
         if s.beacon_bytes is not None and len(s.beacon_bytes):
-            counts = np.bincount(np.asarray(s.beacon_bytes, dtype=np.int64))
-            if len(counts) > len(self._beacon_sizes):
-                self._beacon_sizes = np.pad(
-                    self._beacon_sizes, (0, len(counts) - len(self._beacon_sizes))
-                )
-            self._beacon_sizes[: len(counts)] += counts
+            self._beacon_sizes = counted_in(self._beacon_sizes, s.beacon_bytes)
         if s.map_cells is not None:
             self._map_cells = s.map_cells
         if s.round is not None and s.round.stats["min_self_weight"] <= 0:
@@ -286,6 +281,16 @@ class Metrics:
             "mpc_infeasible_share": self._not_optimal / solve.size if solve.size else nan,
             "ego_collision": self._ego_collided,
         }
+
+
+def counted_in(counts: np.ndarray, values) -> np.ndarray:
+    """`counts` (how often each value 0, 1, 2, … occurred) with the integers `values` counted
+    in, grown to the largest value."""
+    more = np.bincount(np.asarray(values, dtype=np.int64))
+    if len(more) > len(counts):
+        counts = np.pad(counts, (0, len(more) - len(counts)))
+    counts[: len(more)] += more
+    return counts
 
 
 def _quantile_of_counts(counts: np.ndarray, q: float) -> float:

@@ -10,6 +10,7 @@ from coopest.metrics import (
     CONFLICT_TTC_S,
     _quantile_of_counts,
     conflict_counts,
+    counted_in,
 )
 from coopest.traffic import Conflicts
 
@@ -74,3 +75,15 @@ def test_the_quantile_of_counts_is_the_inverted_cdf_of_the_values(seed):
         expected = np.quantile(values, q, method="inverted_cdf")
         assert _quantile_of_counts(counts, q) == expected
     assert math.isnan(_quantile_of_counts(np.zeros(4, dtype=np.int64), 0.95))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_counts_added_batch_by_batch_are_the_counts_of_all_values(seed):
+    """The beacon sizes of every round counted in as they come, the largest growing over the
+    run (a map's beacons fill up), are the bincount of all of them at once."""
+    rng = np.random.default_rng(seed)
+    batches = [rng.integers(0, 16 + 40 * k, rng.integers(1, 30)) for k in range(12)]
+    counts = np.zeros(0, dtype=np.int64)
+    for batch in batches:
+        counts = counted_in(counts, batch)
+    np.testing.assert_array_equal(counts, np.bincount(np.concatenate(batches)))
