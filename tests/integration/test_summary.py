@@ -190,3 +190,21 @@ def test_without_connected_vehicles_every_estimation_key_is_null(tmp_path):
                 "rmse_mu_local", "rmse_mu_coop", "coverage95_local", "coverage95_coop",
                 "confidently_wrong_share", "warned_share", "map_rmse_mu"):  # fmt: skip
         assert summary[key] is None, key
+
+
+def test_a_self_weight_of_exactly_zero_is_counted_unstable(tmp_path):
+    """Three cars within range of each other, α = 0.5 = 1/d_max: each self-weight is
+    1 − 2·α = 0 exactly once all three are on the road (paper eq. 18 needs α < 1/d_max):
+    those rounds count, the earlier ones (fewer neighbours) do not."""
+    departures = [Departure(f"car{i}", 2.0 * i) for i in range(3)]
+    cfg = straight_road(tmp_path / "road", departures)
+    summary, tables = run(
+        tmp_path, "three", "--set", f'scenario.sumocfg="{cfg}"', "--set",
+        "scenario.duration_s=15", "--set", "consensus.scheme=diffusion", "--set",
+        "consensus.weights=constant", "--set", "consensus.alpha=0.5", "--set",
+        "consensus.link_filter=none",
+    )  # fmt: skip
+    weights = tables["network"]["min_self_weight"]
+    assert (weights == 0).sum() > 50 and (weights > 0).any() and not (weights < 0).any()
+    assert summary["unstable_weight_rounds"] == (weights == 0).sum()
+    assert_summary_is_the_tables(summary, tables)

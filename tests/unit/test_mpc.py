@@ -547,6 +547,12 @@ def test_invalid_input_is_refused(mpc, state, mu):
         mpc.solve(state, mu, 1.6, 30.0, NO_OBSTACLES)
 
 
+@pytest.mark.parametrize("dt", [0.0, -0.05, math.nan])
+def test_a_step_length_that_is_not_positive_is_refused(dt):
+    with pytest.raises(ValueError, match="dt"):
+        EgoMpc(CONFIG, dt, ROAD)
+
+
 def test_gap_and_time_to_collision():
     ego = np.array([100.0, 1.6, 30.0, 0.0])
     length, width = 4.5, 1.8
@@ -563,3 +569,8 @@ def test_gap_and_time_to_collision():
     assert min_gap(ego, np.array([overlapping]), length, width) == pytest.approx(-2.5)
     chaser = [90.0, 1.6, 35.0, 0.0]  # behind and faster: closing at 5 m/s over 5.5 m
     assert min_time_to_collision(ego, np.array([chaser]), length, width) == pytest.approx(1.1)
+    creeping = [150.0, 1.6, 29.5, 0.0]  # closing at 0.5 m/s over 45.5 m
+    assert min_time_to_collision(ego, np.array([creeping]), length, width) == pytest.approx(91.0)
+    on_the_edge = np.array([[150.0, 0.0, 0.0, 0.0], [150.0, 2 * width, 0.0, 0.0]])
+    at = [100.0, width, 30.0, 0.0]  # |Δy| = width exactly: beside, not overlapping
+    assert min_gap(at, on_the_edge, length, width) == np.inf

@@ -448,3 +448,15 @@ def test_an_ego_beyond_a_road_edge_plans_from_the_lane_at_that_edge(mpc):
         mpc.reset()
         result = mpc.plan([0.0, y, 20.0, 0.0], 0.8, 20.0, [], 3, WIDTH)
         assert set(result.costs) == hypotheses, (y, result.costs)
+
+
+def test_every_command_lies_inside_the_planned_friction_circle(mpc):
+    """The first input as commanded, on 60 random scenes: within η·μ̂_0·g to the last bits
+    (a plan that leaves the circle by the solver's precision, ≈ 1e-9, is scaled back onto
+    it)."""
+    rng = np.random.default_rng(5)
+    for _ in range(60):
+        lanes, state, preview, v_ref, obstacles = random_scene(rng)
+        mpc.reset()
+        result = mpc.plan(state, preview, v_ref, obstacles, lanes, WIDTH)
+        assert math.hypot(result.ax, result.ay) <= ETA * preview[0] * GRAVITY * (1 + 1e-14)
