@@ -8,6 +8,7 @@ sight (model.md §14) are tested in test_mpc_hypotheses.py.
 
 import dataclasses
 import math
+import time
 
 import cvxpy as cp
 import numpy as np
@@ -185,6 +186,24 @@ def test_a_reference_through_the_vehicle_is_expanded_on_the_side_it_came_from():
     np.testing.assert_allclose(nx, -1.0)  # all straight behind: x ≤ −LSx(1 m/s)
     np.testing.assert_allclose(r, r[0, 0])
     assert r[0, 0] == pytest.approx(longitudinal_safety_distance(1.0, 0.0, mu, lsx0) + nv[0, 0])
+
+
+def test_a_reference_inside_beside_the_vehicle_is_expanded_where_it_is():
+    """A reference that stays inside the keep-out in front of the vehicle, more aside than
+    ahead of its centre (no speed puts it on the boundary there, and no step before it had an
+    expansion point): the row is the tangent where the ray from the centre through it crosses
+    the ellipse (only a point within 1 µm of the centre is taken as straight behind it)."""
+    lsx0, lsy, mu, h = 10.0, 2.0, 0.3, 5
+    xr, yr = 1.0, 1.5  # q = (0.1, 0.75): inside, in front, |x_r| < |y_r|
+    ref = np.tile([xr, yr, 20.0, 0.0], (h, 1))
+    nx, ny, nv, r = keep_out_half_planes(ref, np.zeros((1, h, 2)), np.array([0.0]), mu, lsx0, lsy)
+    normal = np.array([xr / lsx0**2, yr / lsy**2])  # ∇ of |q|² at the point, in (x, y)
+    normal /= np.hypot(*normal)
+    np.testing.assert_allclose(nx, normal[0], rtol=1e-12)
+    np.testing.assert_allclose(ny, normal[1], rtol=1e-12)
+    np.testing.assert_allclose(nv, 0.0)  # in front: LSx = LSx0 does not grow with speed
+    crossing = np.array([xr, yr]) / np.hypot(xr / lsx0, yr / lsy)  # on the ellipse, same ray
+    np.testing.assert_allclose(r, normal @ crossing, rtol=1e-12)
 
 
 def lqr_inputs(state, y_ref, v_ref, config, horizon):
@@ -375,13 +394,15 @@ def test_infeasible_setup_falls_back_to_braking_in_lane(state, obstacles):
     mu = 0.5
     limit = mu * GRAVITY
     state = np.array(state)
+    start = time.perf_counter()
     result = mpc.solve(state, mu, 1.6, 30.0, np.array(obstacles))
+    wall_ms = 1e3 * (time.perf_counter() - start)
     assert (result.status, result.hypothesis) == (INFEASIBLE, FALLBACK)
+    assert 0 < result.solve_ms <= wall_ms  # the whole step's wall time, measured inside it
     ay = np.clip(-state[3] / DT, -limit, limit)
     assert result.ay == pytest.approx(ay)
     assert result.ax == pytest.approx(-np.sqrt(limit**2 - ay**2))
     assert np.hypot(result.ax, result.ay) <= limit * (1 + 1e-12)
-    assert result.solve_ms > 0
     assert result.states.shape == (CONFIG.horizon + 1, 4)
     assert result.inputs.shape == (CONFIG.horizon, 2)
     np.testing.assert_allclose(result.states[0], state)
