@@ -460,3 +460,18 @@ def test_every_command_lies_inside_the_planned_friction_circle(mpc):
         mpc.reset()
         result = mpc.plan(state, preview, v_ref, obstacles, lanes, WIDTH)
         assert math.hypot(result.ax, result.ay) <= ETA * preview[0] * GRAVITY * (1 + 1e-14)
+
+
+def test_by_default_hypotheses_that_cannot_win_are_not_solved(mpc):
+    """The default controller prunes (model.md §14): on random scenes some hypotheses are
+    skipped by their lower bound (cost NaN), each skipped one needing no Clarabel solve."""
+    rng = np.random.default_rng(8)
+    skipped = 0
+    for _ in range(40):
+        lanes, state, preview, v_ref, obstacles = random_scene(rng)
+        mpc.reset()
+        result = mpc.plan(state, preview, v_ref, obstacles, lanes, WIDTH)
+        pruned = sum(math.isnan(cost) for cost in result.costs.values())
+        assert result.solves >= len(result.costs) - pruned
+        skipped += pruned
+    assert skipped >= 5
