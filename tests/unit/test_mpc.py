@@ -551,12 +551,16 @@ def test_road_bounds_per_step_override_the_constructor():
 
 @pytest.mark.parametrize("horizon", [1, 5])
 def test_short_horizons_build_and_solve(horizon):
-    mpc = EgoMpc(dataclasses.replace(CONFIG, horizon=horizon), DT, ROAD)
-    result = mpc.solve(
-        [0.0, 1.6, 30.0, 0.0], 0.8, 1.6, 30.0, np.array([[200.0, 1.6, 30.0, 0.0]]), ROAD
-    )
+    """Down to one step, from a state off the reference (the constraints inactive): the plan
+    is the unconstrained optimum of eq. 34 (batch least squares)."""
+    config = dataclasses.replace(CONFIG, horizon=horizon)
+    mpc = EgoMpc(config, DT, ROAD)
+    state = [0.0, 1.9, 29.0, 0.1]
+    result = mpc.solve(state, 0.8, 1.6, 30.0, np.array([[200.0, 1.6, 30.0, 0.0]]), ROAD)
     assert result.status == OPTIMAL
     assert result.inputs.shape == (horizon, 2)
+    expected = lqr_inputs(np.array(state) * [0, 1, 1, 1], 1.6, 30.0, config, horizon)
+    np.testing.assert_allclose(result.inputs, expected, atol=1e-5)
 
 
 @pytest.mark.parametrize(
