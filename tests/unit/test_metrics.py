@@ -62,6 +62,14 @@ def test_conflicts_are_distinct_encounters_beyond_the_thresholds(seed):
     assert math.isnan(only_ttc["conflicts_drac"])
     none = conflict_counts(Conflicts.empty(), ("TTC", "DRAC"))
     assert none == {"conflicts_ttc": 0, "conflicts_drac": 0}
+    # SUMO writes its measures rounded (2 decimals by default): values exactly at the
+    # thresholds occur, and are not beyond them
+    text = np.array(["a", "b"], dtype=object)
+    at = Conflicts(
+        np.array([1.0, 2.0]), text, text[::-1], np.array(["TTC", "DRAC"], dtype=object),
+        np.array([1.5, 3.4]), text, text, np.zeros(2), np.zeros(2),
+    )  # fmt: skip
+    assert conflict_counts(at, ("TTC", "DRAC")) == {"conflicts_ttc": 0, "conflicts_drac": 0}
 
 
 @pytest.mark.parametrize("seed", range(5))

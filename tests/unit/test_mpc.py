@@ -599,3 +599,10 @@ def test_gap_and_time_to_collision():
     on_the_edge = np.array([[150.0, 0.0, 0.0, 0.0], [150.0, 2 * width, 0.0, 0.0]])
     at = [100.0, width, 30.0, 0.0]  # |Δy| = width exactly: beside, not overlapping
     assert min_gap(at, on_the_edge, length, width) == np.inf
+
+
+def test_a_plan_prints_nothing(capfd):
+    """Clarabel runs quiet: a run's output is coopest's own (one MPC step per SUMO step)."""
+    mpc = EgoMpc(CONFIG, DT, ROAD)
+    mpc.plan([0.0, 1.6, 30.0, 0.0], 0.5, 30.0, np.array([[60.0, 1.6, 0.0, 0.0]]), 3, 3.2)
+    assert capfd.readouterr() == ("", "")
