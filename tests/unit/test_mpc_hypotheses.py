@@ -4,6 +4,7 @@ the contingency plan — checked against theory, against the problems written ou
 cvxpy and solved by Clarabel, and in closed loops of the MPC's own point-mass model.
 """
 
+import dataclasses
 import math
 import subprocess
 import sys
@@ -88,11 +89,12 @@ def keep_out_rows(c: MpcConstants, state, ref, y_ref, obstacles, preview):
     return keep_out_half_planes(refs, predicted, near[:, 2], mu, c.lsx0_m, c.lsy_m)
 
 
-def independent_plan(c: MpcConstants, state, preview, y_ref, v_ref, y_bounds, rows):
+def independent_plan(c: MpcConstants, state, preview, y_ref, v_ref, y_bounds, rows, hard=False):
     """One hypothesis' problem written out afresh for these data — absolute frame, the states
     x_0…x_H and the inputs as variables, no Parameters — and solved by Clarabel through cvxpy:
     (cost, states) of its optimum, or None when no plan keeps out of the keep-outs
-    (infeasible, or a keep-out entered by more than keep_out_slack_m)."""
+    (infeasible, or a keep-out entered by more than keep_out_slack_m). `hard`: the keep-out
+    rows as hard constraints, without the controller's softening and its penalty."""
     h = c.horizon
     a = np.eye(4)
     a[0, 2] = a[1, 3] = DT
@@ -120,7 +122,8 @@ def independent_plan(c: MpcConstants, state, preview, y_ref, v_ref, y_bounds, ro
     if len(nx):
         x = states[1:, 0]
         keep_out = cp.multiply(nx, x[None, :]) + cp.multiply(ny, y[None, :])
-        constraints.append(keep_out + cp.multiply(nv, vx[None, :]) + slack[:, None] >= r)
+        soft = 0 if hard else slack[:, None]
+        constraints.append(keep_out + cp.multiply(nv, vx[None, :]) + soft >= r)
         cost += KEEP_OUT_PENALTY * max(c.alpha_y, c.w_v, c.s_ax, c.s_ay) * cp.sum(slack)
     problem = cp.Problem(cp.Minimize(cost), constraints)
     problem.solve(
@@ -475,3 +478,25 @@ def test_by_default_hypotheses_that_cannot_win_are_not_solved(mpc):
         assert result.solves >= len(result.costs) - pruned
         skipped += pruned
     assert skipped >= 5
+
+
+def test_the_keep_out_penalty_is_exact_whatever_the_scale_of_the_cost():
+    """Every cost weight 1000 times larger, a slower vehicle ahead on a one-lane road that the
+    ego must brake for (the keep-out rows bind): the controller's softened problem gives the
+    plan of the hard one (its penalty grows with the largest weight, so it stays above the
+    rows' multipliers: an exact penalty, module doc)."""
+    scaled = dataclasses.replace(CONSTANTS, alpha_y=1e3, w_v=1e3, s_ax=1e3, s_ay=1e3)
+    mpc = EgoMpc(scaled, DT)
+    state, road, y_ref = np.array([0.0, 1.6, 30.0, 0.0]), (0.0, WIDTH), 0.5 * WIDTH
+    for gap, speed, mu in ((70.0, 20.0, 0.8), (90.0, 10.0, 0.6), (120.0, 0.0, 0.9)):
+        preview = np.full(scaled.horizon, mu)
+        obstacles = np.array([[gap, 1.6, speed, 0.0]])
+        mpc.reset()
+        ref = mpc.reference(state, y_ref, 30.0)
+        rows = keep_out_rows(scaled, state, ref, y_ref, obstacles, preview)
+        hard = independent_plan(scaled, state, preview, y_ref, 30.0, road, rows, hard=True)
+        free = independent_plan(scaled, state, preview, y_ref, 30.0, road, [r[:0] for r in rows])
+        result = mpc.plan(state, preview, 30.0, obstacles, 1, WIDTH)
+        assert hard[0] > free[0] * 1.01  # the rows bind
+        assert result.status == OPTIMAL
+        assert result.cost == pytest.approx(hard[0], rel=1e-5)
