@@ -780,10 +780,10 @@ def _views_of_cells(
     """MapScheme._cell_views per vehicle i, reading its cell's fused sums at sums[row[i]]
     (row −1: it holds nothing there): entries.pooled of the map without and with the open
     visit (a, b, kappa, n: its sums; last: its newest sample [s]; its weight 2^((last −
-    t_ref)/half-life) as Store.weight), entries.entry_weights of the visit, and the change
-    test apart(θ_own, 1/ω_own, θ_map, 1/(decay·W)) of MapScheme._apart (model.md §12). The
-    same operations in the same order as those numpy functions, so the same bits
-    (tests/unit/test_mapping_scheme.py compares them)."""
+    t_ref)/half-life) by the C library's exp2, as physics.numeric.c_exp2), entries.entry_weights
+    of the visit, and the change test apart(θ_own, 1/ω_own, θ_map, 1/(decay·W)) of
+    MapScheme._apart (model.md §12). The same operations in the same order as those numpy
+    functions, so the same bits (tests/unit/test_mapping_scheme.py compares them)."""
     m = len(row)
     theta_map, sd_map = np.empty(m), np.empty(m)
     theta, sd = np.empty(m), np.empty(m)
@@ -811,7 +811,7 @@ def _views_of_cells(
         var_own[i] = 1.0 / omega
         visiting[i] = n[i] > 0 and omega > 0
         if visiting[i]:
-            w = math.exp2((last[i] - t_ref) / half_life_s)  # the C library's, as c_exp2
+            w = math.exp2((last[i] - t_ref) / half_life_s)
             s0 += w * ai
             s1 += w * omega
             s2 += w * (omega * own)

@@ -720,10 +720,6 @@ class Store:
         """(cells ascending, their columns)."""
         return self._sorted_cells, self._by_cell
 
-    def weight(self, last: np.ndarray) -> np.ndarray:
-        """w = 2^((last − t_ref)/half-life) of entries whose last sample is at `last` [s]."""
-        return c_exp2((np.asarray(last, dtype=float) - self.t_ref) / self.half_life_s)
-
     def decay_factor(self, t: float) -> float:
         """2^(−(t − t_ref)/half-life): the sums times this are Σ d_k·(A, ω, ωθ, ωθ²) at t."""
         return float(c_exp2(-(t - self.t_ref) / self.half_life_s))
